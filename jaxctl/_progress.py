@@ -33,9 +33,9 @@ class Progress:
         frac = self.done / self.total
         bar = "#" * int(round(frac * self.width))
         elapsed = time.perf_counter() - self.start
-        eta = elapsed / frac - elapsed if frac > 0 else float("nan")
+        eta_text = f"{elapsed / frac - elapsed:5.1f}s" if frac > 0 else "    ?"
         sys.stderr.write(
             f"\r{self.label} {100 * frac:3.0f}% |{bar:<{self.width}}| {self.done}/{self.total}"
-            f" [{elapsed:5.1f}s elapsed, {eta:5.1f}s left]"
+            f" [{elapsed:5.1f}s elapsed, {eta_text} left]"
         )
         sys.stderr.flush()

@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from typing import Any, Callable, NamedTuple
+from collections.abc import Callable
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -114,8 +115,12 @@ def simulate(
         True
     """
     dt = _check_dt(plant, dt)
-    for name, v, lo in (("steps", steps, 1), ("control_every", control_every, 1),
-                        ("substeps", substeps, 1), ("input_delay", input_delay, 0)):
+    for name, v, lo in (
+        ("steps", steps, 1),
+        ("control_every", control_every, 1),
+        ("substeps", substeps, 1),
+        ("input_delay", input_delay, 0),
+    ):
         if int(v) != v or v < lo:
             raise ValueError(f"{name} must be an integer >= {lo}, got {v}")
     if steps % control_every:

@@ -12,5 +12,16 @@ from ._metrics import rise_time as rise_time
 from ._metrics import settling_time as settling_time
 from ._metrics import steady_state_error as steady_state_error
 
-__all__ = ["control_effort", "high_frequency_energy", "iae", "ise", "isre", "itae", "overshoot",
-           "quadratic_cost", "rise_time", "settling_time", "steady_state_error"]
+__all__ = [
+    "control_effort",
+    "high_frequency_energy",
+    "iae",
+    "ise",
+    "isre",
+    "itae",
+    "overshoot",
+    "quadratic_cost",
+    "rise_time",
+    "settling_time",
+    "steady_state_error",
+]

@@ -11,5 +11,15 @@ from ._signals import smooth_random as smooth_random
 from ._signals import square as square
 from ._signals import step as step
 
-__all__ = ["Signal", "constant", "piecewise_constant", "pulse", "ramp", "random_steps", "sine",
-           "smooth_random", "square", "step"]
+__all__ = [
+    "Signal",
+    "constant",
+    "piecewise_constant",
+    "pulse",
+    "ramp",
+    "random_steps",
+    "sine",
+    "smooth_random",
+    "square",
+    "step",
+]

@@ -23,14 +23,16 @@ def test_step_metrics_first_and_second_order():
     tau = 0.5
     y = jnp.asarray(1.0 - np.exp(-T / tau))
     np.testing.assert_allclose(metrics.rise_time(y, DT, final=1.0), tau * np.log(9.0), atol=2 * DT)
-    np.testing.assert_allclose(metrics.settling_time(y, DT, final=1.0), tau * np.log(50.0),
-                               atol=2 * DT)
+    np.testing.assert_allclose(metrics.settling_time(y, DT, final=1.0), tau * np.log(50.0), atol=2 * DT)
     assert float(metrics.overshoot(y, final=1.0)) == 0.0
     zeta, wn = 0.3, 2.0
     wd = wn * np.sqrt(1 - zeta**2)
     y2 = 1 - np.exp(-zeta * wn * T) * (np.cos(wd * T) + zeta / np.sqrt(1 - zeta**2) * np.sin(wd * T))
-    np.testing.assert_allclose(metrics.overshoot(jnp.asarray(y2), final=1.0),
-                               100 * np.exp(-zeta * np.pi / np.sqrt(1 - zeta**2)), rtol=1e-4)
+    np.testing.assert_allclose(
+        metrics.overshoot(jnp.asarray(y2), final=1.0),
+        100 * np.exp(-zeta * np.pi / np.sqrt(1 - zeta**2)),
+        rtol=1e-4,
+    )
     # Never reaching the target: rise and settling time are infinite.
     half = jnp.asarray(0.5 * (1 - np.exp(-T)))
     assert np.isinf(metrics.rise_time(half, DT, final=1.0))
@@ -42,8 +44,11 @@ def test_channels_and_vmap():
     st = metrics.settling_time(y, DT, final=jnp.ones(2))
     np.testing.assert_allclose(st, [np.log(50), np.log(50) / 2], atol=2 * DT)
     batch = jnp.stack([y, 2 * y])
-    np.testing.assert_allclose(jax.vmap(lambda b: metrics.iae(1.0 - b, DT))(batch),
-                               [metrics.iae(1.0 - b, DT) for b in batch], rtol=1e-12)
+    np.testing.assert_allclose(
+        jax.vmap(lambda b: metrics.iae(1.0 - b, DT))(batch),
+        [metrics.iae(1.0 - b, DT) for b in batch],
+        rtol=1e-12,
+    )
 
 
 def test_high_frequency_energy_separates_frequencies():
@@ -66,8 +71,7 @@ def test_isre_quadratic_cost_and_effort():
     want = sum(xk @ Q @ xk + uk @ R @ uk for xk, uk in zip(x, u))
     np.testing.assert_allclose(metrics.quadratic_cost(jnp.asarray(x), jnp.asarray(u), Q, R), want)
     np.testing.assert_allclose(metrics.control_effort(jnp.asarray(u), 0.1), np.sum(u**2, 0) * 0.1)
-    np.testing.assert_allclose(metrics.steady_state_error(jnp.asarray(x), 0.1),
-                               np.mean(np.abs(x[-3:]), 0))
+    np.testing.assert_allclose(metrics.steady_state_error(jnp.asarray(x), 0.1), np.mean(np.abs(x[-3:]), 0))
 
 
 def test_gradients_finite_at_zero():

@@ -15,13 +15,18 @@ def values(sig):
 
 
 def test_deterministic_signals():
-    np.testing.assert_allclose(values(signals.step(2.0, [1.0, -3.0], 0.5)),
-                               np.where(T[:, None] >= 2.0, [1.5, -2.5], 0.5))
+    np.testing.assert_allclose(
+        values(signals.step(2.0, [1.0, -3.0], 0.5)), np.where(T[:, None] >= 2.0, [1.5, -2.5], 0.5)
+    )
     np.testing.assert_allclose(values(signals.ramp(1.0, 2.0))[:, 0], 2.0 * np.maximum(T - 1.0, 0))
-    np.testing.assert_allclose(values(signals.pulse(1.0, 2.0, 4.0))[:, 0],
-                               np.where((T >= 1.0) & (T < 3.0), 4.0, 0.0))
-    np.testing.assert_allclose(values(signals.sine(2.0, 3.0, 0.5, 1.0))[:, 0],
-                               np.where(T >= 0, 1.0 + 2.0 * np.sin(3.0 * T + 0.5), 1.0), atol=1e-12)
+    np.testing.assert_allclose(
+        values(signals.pulse(1.0, 2.0, 4.0))[:, 0], np.where((T >= 1.0) & (T < 3.0), 4.0, 0.0)
+    )
+    np.testing.assert_allclose(
+        values(signals.sine(2.0, 3.0, 0.5, 1.0))[:, 0],
+        np.where(T >= 0, 1.0 + 2.0 * np.sin(3.0 * T + 0.5), 1.0),
+        atol=1e-12,
+    )
     sq = values(signals.square(1.0, 2.0, duty=0.25))[:, 0]
     phase = np.mod(T, 2.0) / 2.0
     np.testing.assert_allclose(sq, np.where(T >= 0, np.where(phase < 0.25, 1.0, -1.0), 0.0))

@@ -66,9 +66,18 @@ def dist():
 def test_matches_numpy_loop(plant, dist, every, delay, u_max, noisy):
     noise = np.random.default_rng(1).normal(scale=0.01, size=(200, 2)) if noisy else None
     traj = jaxctl.simulate(
-        plant, jaxctl.state_feedback(K), jnp.array([1.0, -0.5]), disturbance=dist, dt=DT,
-        steps=200, control_every=every, substeps=8, input_delay=delay, u_max=u_max,
-        u_min=-u_max, noise=noise,
+        plant,
+        jaxctl.state_feedback(K),
+        jnp.array([1.0, -0.5]),
+        disturbance=dist,
+        dt=DT,
+        steps=200,
+        control_every=every,
+        substeps=8,
+        input_delay=delay,
+        u_max=u_max,
+        u_min=-u_max,
+        noise=noise,
     )
     xs, us, xf = numpy_loop([1.0, -0.5], dist, 200, every, delay, u_max, noise)
     # RK4 with 8 sub-steps of 6.25 ms against the exact exponential: error ~1e-9.
@@ -102,10 +111,8 @@ def test_discrete_plant_and_callable_signals():
 def test_open_loop_matches_python_control(plant):
     control = pytest.importorskip("control")
     u = np.sin(np.arange(300) * DT)[:, None]
-    ctrl = jaxctl.Controller(lambda y0, r0: jnp.zeros((), jnp.int32),
-                             lambda s, y, r, t: (r, s + 1))
-    traj = jaxctl.simulate(plant, ctrl, jnp.array([0.3, 0.0]), reference=u, dt=DT, steps=300,
-                           substeps=8)
+    ctrl = jaxctl.Controller(lambda y0, r0: jnp.zeros((), jnp.int32), lambda s, y, r, t: (r, s + 1))
+    traj = jaxctl.simulate(plant, ctrl, jnp.array([0.3, 0.0]), reference=u, dt=DT, steps=300, substeps=8)
     sysd = control.c2d(control.ss(A, B, np.eye(2), 0), DT, "zoh")
     ref = control.forced_response(sysd, U=u[:, 0], X0=[0.3, 0.0])
     np.testing.assert_allclose(traj.y, ref.outputs.T, atol=1e-8)  # python-control is channels-first
@@ -113,8 +120,17 @@ def test_open_loop_matches_python_control(plant):
 
 def test_jit_vmap_grad_and_no_recompile(plant, dist):
     def cost(gains, x0):
-        traj = jaxctl.simulate(plant, jaxctl.state_feedback(gains[None, :]), x0, disturbance=dist,
-                               dt=DT, steps=200, substeps=2, u_min=-2.0, u_max=2.0)
+        traj = jaxctl.simulate(
+            plant,
+            jaxctl.state_feedback(gains[None, :]),
+            x0,
+            disturbance=dist,
+            dt=DT,
+            steps=200,
+            substeps=2,
+            u_min=-2.0,
+            u_max=2.0,
+        )
         return jnp.sum(traj.x**2) * DT + 0.1 * jnp.sum(traj.u**2) * DT
 
     counted = TraceCounter(cost)

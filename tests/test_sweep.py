@@ -9,6 +9,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import TraceCounter
 
 import jaxctl
 
@@ -47,6 +48,15 @@ def test_sweep_equals_vmap_and_loop_with_chunks(capsys):
     assert np.all(iae[2] < iae[0])
 
 
+def test_repeated_sweeps_reuse_the_compiled_program():
+    counted = TraceCounter(lambda p: jnp.sum(p**2))
+    first = jaxctl.sweep(counted, np.arange(6.0).reshape(3, 2), progress=False)
+    second = jaxctl.sweep(counted, np.ones((3, 2)), progress=False)
+    np.testing.assert_allclose(first, [1.0, 13.0, 41.0])
+    np.testing.assert_allclose(second, [2.0, 2.0, 2.0])
+    assert counted.count == 1
+
+
 def test_sweep_bad_batches():
     with pytest.raises(ValueError, match="same leading"):
         jaxctl.sweep(lambda p: p, {"a": np.zeros(3), "b": np.zeros(4)}, progress=False)
@@ -74,9 +84,9 @@ SHARDED = textwrap.dedent(
 
 
 def test_sharded_over_two_devices_equals_unsharded():
-    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2",
-               JAX_PLATFORMS="cpu")
-    res = subprocess.run([sys.executable, "-c", SHARDED], env=env, capture_output=True, text=True,
-                         timeout=300)
+    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2", JAX_PLATFORMS="cpu")
+    res = subprocess.run(
+        [sys.executable, "-c", SHARDED], env=env, capture_output=True, text=True, timeout=300
+    )
     assert res.returncode == 0, res.stderr
     assert "OK (42,)" in res.stdout

@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from typing import Any, Callable, NamedTuple
+from collections.abc import Callable
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -63,7 +64,8 @@ def pid(
         tracking_gain: back-calculation gain in 1/time (default ``ki / kp`` = 1/Ti, or ``1/dt`` when
             ``kp`` is zero).
         derivative_on: ``"measurement"`` or ``"error"``.
-        measured: indices of ``y`` this PID uses (default all of ``y``); the reference has that size.
+        measured: indices of ``y`` this PID uses (default all of ``y``); the reference has that size
+            (or the size of ``y``, and then the same channels of it are used).
         u_offset: constant added to the output before limiting (e.g. the operating-point input).
 
     Returns:
@@ -92,7 +94,9 @@ def pid(
         return u
 
     def signals(y, r):
-        y = y if idx is None else y[idx]
+        if idx is not None:
+            r = r[idx] if jnp.shape(r) == jnp.shape(y) else r
+            y = y[idx]
         e = jnp.broadcast_to(r, y.shape) - y
         return e, (-y if derivative_on == "measurement" else e)
 

@@ -9,8 +9,7 @@ from helpers import central_difference
 import jaxctl
 
 
-def numpy_pid(kp, ki, kd, dt, tf, ys, rs, u_min=-np.inf, u_max=np.inf, mode="back_calculation",
-              kt=None):
+def numpy_pid(kp, ki, kd, dt, tf, ys, rs, u_min=-np.inf, u_max=np.inf, mode="back_calculation", kt=None):
     """Plain transcription of the documented discrete PID (derivative on measurement)."""
     kt = ki / kp if kt is None else kt
     integral, deriv, prev = 0.0, 0.0, -ys[0]
@@ -55,8 +54,9 @@ def first_order_loop(ctrl, steps=400, u_lim=None):
     """PI(D) on the plant 1/(s+1) at 10 ms with a unit set point."""
     plant = jaxctl.state_space([[-1.0]], [[1.0]])
     lim = {} if u_lim is None else {"u_min": -u_lim, "u_max": u_lim}
-    return jaxctl.simulate(plant, ctrl, jnp.zeros(1), jaxctl.signals.constant(1.0), dt=0.01,
-                           steps=steps, **lim)
+    return jaxctl.simulate(
+        plant, ctrl, jnp.zeros(1), jaxctl.signals.constant(1.0), dt=0.01, steps=steps, **lim
+    )
 
 
 def test_pi_removes_steady_state_error():
@@ -78,8 +78,12 @@ def test_anti_windup_limits_overshoot():
 
 def test_mimo_gains_and_measured_channels():
     ctrl = jaxctl.pid(jnp.array([1.0, 2.0]), 0.0, dt=0.1, measured=[2, 0])
-    u, _ = ctrl.step(ctrl.init(jnp.zeros(3), jnp.zeros(2)), jnp.array([1.0, 5.0, 3.0]),
-                     jnp.array([0.0, 0.0]), 0.0)
+    u, _ = ctrl.step(
+        ctrl.init(jnp.zeros(3), jnp.zeros(2)),
+        jnp.array([1.0, 5.0, 3.0]),
+        jnp.array([0.0, 0.0]),
+        0.0,
+    )
     np.testing.assert_allclose(u, [-3.0, -2.0])
 
 

@@ -1,0 +1,129 @@
+"""Benchmark: ``jaxctl.simulate`` over 10,000 disturbance scenarios against a python-control loop.
+
+Workload: the demo's flexible two-mass drive under LQR (jaxctl.studies.demo), 1,000 samples of 10 ms
+per scenario, each scenario its own smooth random disturbance (sampled and held over each sample, so
+both tools integrate the same inputs) and initial offset. jaxctl runs all scenarios as one compiled
+``sweep`` (RK4, 2 sub-steps); the baseline simulates each scenario's exact-ZOH closed loop with
+``control.forced_response`` in a Python loop (timed on a sample, extrapolated). Both are timed after
+compilation / warm-up; medians of repeats; the same run. ``--json`` prints the figures as JSON.
+
+    python benchmarks/simulate.py [--scenarios 10000] [--baseline-sample 200] [--repeats 3] [--json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+
+import jax
+
+jax.config.update("jax_enable_x64", True)
+
+import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
+
+import jaxctl  # noqa: E402
+from jaxctl._report import dumps, format_table  # noqa: E402
+from jaxctl.studies import demo  # noqa: E402
+
+
+def scenarios(n: int, seed: int = 0):
+    """Disturbance samples ``(n, T, 1)`` and initial states ``(n, 4)`` shared by both tools."""
+    keys = jax.random.split(jax.random.key(seed), n)
+    t = jnp.arange(demo.STEPS) * demo.DT
+
+    def one(key):
+        kd, kx = jax.random.split(key)
+        d = jax.vmap(jaxctl.signals.smooth_random(kd, 1, demo.D_MAX, demo.BANDWIDTH))(t)
+        x0 = jnp.zeros(4).at[2].set(jax.random.uniform(kx, (), minval=-0.05, maxval=0.05))
+        return d, x0
+
+    d, x0 = jax.jit(jax.vmap(one))(keys)
+    return np.asarray(d), np.asarray(x0)
+
+
+def median_time(fn, repeats: int) -> float:
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scenarios", type=int, default=10_000)
+    parser.add_argument("--baseline-sample", type=int, default=200)
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--json", action="store_true")
+    args = parser.parse_args(argv)
+    import control
+
+    plant = demo.two_mass_plant()
+    K = np.asarray(jaxctl.lqr(plant.A, plant.B, jnp.diag(jnp.array([10.0, 1.0, 1e4, 10.0])), jnp.eye(1)).K)
+    d, x0 = scenarios(args.scenarios)
+    ctrl = jaxctl.state_feedback(K)
+
+    def run_one(member):
+        traj = jaxctl.simulate(plant, ctrl, member["x0"], None, member["d"], demo.DT, demo.STEPS, substeps=2)
+        return traj.x
+
+    batch = {"d": d, "x0": x0}
+    compile_start = time.perf_counter()
+    x_jax = jaxctl.sweep(run_one, batch, chunk_size=2500, progress=False)
+    first_call = time.perf_counter() - compile_start
+    t_jax = median_time(lambda: jaxctl.sweep(run_one, batch, chunk_size=2500, progress=False), args.repeats)
+
+    A, B, E = (np.asarray(m) for m in (plant.A, plant.B, plant.E))
+    closed = control.c2d(control.ss(A - B @ K, E, np.eye(4), 0), demo.DT, "zoh")
+    sample = min(args.baseline_sample, args.scenarios)
+
+    def baseline():
+        return [control.forced_response(closed, U=d[i, :, 0], X0=x0[i]).states.T for i in range(sample)]
+
+    x_ref = baseline()
+    t_ref = median_time(baseline, args.repeats) * args.scenarios / sample
+    deviation = max(float(np.max(np.abs(x_jax[i] - x_ref[i]))) for i in range(sample))
+    figures = {
+        "scenarios": args.scenarios,
+        "steps": demo.STEPS,
+        "jaxctl_s": t_jax,
+        "jaxctl_first_call_s": first_call,
+        "python_control_s_extrapolated": t_ref,
+        "python_control_sample": sample,
+        "speedup": t_ref / t_jax,
+        "max_abs_state_deviation_m": deviation,
+        "devices": len(jax.devices()),
+    }
+    if args.json:
+        print(dumps(figures))
+        return 0
+    rows = [
+        ["jaxctl sweep(simulate)", args.scenarios, t_jax, 1e6 * t_jax / args.scenarios, 1.0],
+        [
+            f"python-control loop ({sample} timed)",
+            args.scenarios,
+            t_ref,
+            1e6 * t_ref / args.scenarios,
+            t_ref / t_jax,
+        ],
+    ]
+    print(
+        format_table(
+            ["tool", "scenarios", "total s", "us / scenario", "speedup"],
+            rows,
+            f"Closed-loop simulation, {demo.STEPS} steps per scenario, float64, median of {args.repeats}",
+        )
+    )
+    print(
+        f"jaxctl first call (with compilation): {first_call:.2f} s; max |x_jaxctl - x_control| "
+        f"over the timed sample: {deviation:.2e} m"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
