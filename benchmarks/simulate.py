@@ -13,7 +13,6 @@ compilation / warm-up; medians of repeats; the same run. ``--json`` prints the f
 from __future__ import annotations
 
 import argparse
-import statistics
 import sys
 import time
 
@@ -25,7 +24,7 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 import jaxctl  # noqa: E402
-from jaxctl._report import dumps, format_table  # noqa: E402
+from jaxctl._report import dumps, format_table, median_time  # noqa: E402
 from jaxctl.studies import demo  # noqa: E402
 
 
@@ -42,15 +41,6 @@ def scenarios(n: int, seed: int = 0):
 
     d, x0 = jax.jit(jax.vmap(one))(keys)
     return np.asarray(d), np.asarray(x0)
-
-
-def median_time(fn, repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
 
 
 def main(argv=None) -> int:

@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Sequence
+import statistics
+import time
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
 
-__all__ = ["format_table", "to_jsonable"]
+__all__ = ["dumps", "format_table", "median_time", "to_jsonable"]
 
 
 def _cell(v: Any) -> str:
@@ -59,3 +61,13 @@ def to_jsonable(obj: Any) -> Any:
 def dumps(obj: Any) -> str:
     """JSON text of ``obj`` (see :func:`to_jsonable`)."""
     return json.dumps(to_jsonable(obj), indent=2)
+
+
+def median_time(fn: Callable[[], Any], repeats: int) -> float:
+    """Median wall time of ``repeats`` calls of ``fn`` in seconds (call it once before, to compile)."""
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
