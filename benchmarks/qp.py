@@ -1,0 +1,258 @@
+"""Benchmark of jaxctl's ADMM QP solver against OSQP and Clarabel.
+
+Workloads:
+  (a) 1,024 condensed MPC QPs of the linearised quadruple-tank process (Johansson, "The quadruple-
+      tank process", IEEE TCST 2000, eqs. 1-4 and Table I, minimum-phase point P-), discretised
+      with a zero-order hold at Ts = 5 s; horizon N = 20, 2 inputs and 4 states in deviation from
+      the operating point, input boxes (pump voltages 0..6 V) and state boxes (levels 0.2..20 cm),
+      Q = I, R = 0.01 I, random initial states. 40 variables, 120 rows, shared P and A.
+  (b) the 60 MPC problems of ../shared/qp/mpc_qpbenchmark (eps_abs 1e-9, eps_rel 0).
+  (c) the 36 small Maros-Meszaros problems of ../shared/qp/maros_meszaros (eps 1e-6).
+
+Solvers: jaxctl (``jax.vmap(solve_qp)``; per problem for (c)), OSQP 1.1 (Python loop, warm
+started through ``update``), Clarabel (Python loop). Times are per QP after compilation, median of
+repeats; deviations are max |x - x_ref| against Clarabel at tolerance 1e-10.
+
+Usage: ``python benchmarks/qp.py [--json] [--sets abc] [--repeats 3]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import jax
+
+jax.config.update("jax_enable_x64", True)
+
+import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
+import scipy.linalg  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "solvers"))
+import qp_data  # noqa: E402
+
+from jaxctl.solvers import QPProblem, QPSettings, QPStatus, solve_qp  # noqa: E402
+
+for _missing in ("qpax", "jaxopt"):
+    try:
+        __import__(_missing)
+    except ImportError:
+        print(f"note: {_missing} is not installed; skipped", file=sys.stderr)
+
+
+def four_tank_mpc(n_qp=1024, N=20, Ts=5.0, seed=0):
+    """Condensed MPC QPs ``(P, A, q (B, n), l (B, m), u (B, m))`` of the quadruple tank."""
+    a_t = np.array([28.0, 32.0, 28.0, 32.0])  # tank cross sections A1..A4 [cm^2]
+    a_o = np.array([0.071, 0.057, 0.071, 0.057])  # outlet areas a1..a4 [cm^2]
+    g = 981.0
+    h0 = np.array([12.4, 12.7, 1.8, 1.4])  # operating levels [cm]
+    k1, k2, g1, g2 = 3.33, 3.35, 0.70, 0.60  # pump gains [cm^3/Vs], valve ratios (P-)
+    T = a_t / a_o * np.sqrt(2 * h0 / g)
+    Ac = np.diag(-1 / T)
+    Ac[0, 2] = a_t[2] / (a_t[0] * T[2])
+    Ac[1, 3] = a_t[3] / (a_t[1] * T[3])
+    Bc = np.array(
+        [[g1 * k1 / a_t[0], 0], [0, g2 * k2 / a_t[1]], [0, (1 - g2) * k2 / a_t[2]],
+         [(1 - g1) * k1 / a_t[3], 0]]
+    )  # fmt: skip
+    M = scipy.linalg.expm(np.block([[Ac, Bc], [np.zeros((2, 6))]]) * Ts)
+    Ad, Bd = M[:4, :4], M[:4, 4:]
+    nx, nu = 4, 2
+    Sx = np.vstack([np.linalg.matrix_power(Ad, k + 1) for k in range(N)])
+    Su = np.zeros((N * nx, N * nu))
+    for k in range(N):
+        for j in range(k + 1):
+            Su[k * nx : (k + 1) * nx, j * nu : (j + 1) * nu] = np.linalg.matrix_power(Ad, k - j) @ Bd
+    Qb = np.eye(N * nx)
+    Rb = 0.01 * np.eye(N * nu)
+    P = Su.T @ Qb @ Su + Rb
+    P = 0.5 * (P + P.T)
+    A = np.vstack([np.eye(N * nu), Su])
+    u_lo, u_hi = np.tile([-3.0, -3.0], N), np.tile([3.0, 3.0], N)  # 0..6 V around 3 V
+    x_lo, x_hi = np.tile(0.2 - h0, N), np.tile(20.0 - h0, N)
+    rng = np.random.default_rng(seed)
+    x0 = rng.uniform(0.6 * (0.2 - h0), 0.6 * (20.0 - h0), size=(n_qp, nx))
+    q = (x0 @ Sx.T) @ Qb @ Su
+    free = x0 @ Sx.T
+    l = np.hstack([np.tile(u_lo, (n_qp, 1)), x_lo - free])
+    u = np.hstack([np.tile(u_hi, (n_qp, 1)), x_hi - free])
+    return P, A, q, l, u
+
+
+def _median_time(fn, repeats):
+    ts = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        fn()
+        ts.append(time.perf_counter() - t)
+    return float(np.median(ts))
+
+
+def _row(workload, solver, t_per_qp, iters, success, dev):
+    return dict(workload=workload, solver=solver, us_per_qp=1e6 * t_per_qp,
+                mean_iter=iters, success=success, max_dev=dev)  # fmt: skip
+
+
+def _osqp_loop(problems, repeats, **kw):
+    """OSQP over a list of same-structure problems, set up once and updated (warm start)."""
+    import osqp
+    import scipy.sparse as sp
+
+    P, A = problems[0][0], problems[0][2]
+    shared = all(np.array_equal(p[0], P) and np.array_equal(p[2], A) for p in problems)
+
+    def run():
+        xs, its, ok = [], [], 0
+        s = None
+        for Pi, qi, Ai, li, ui in problems:
+            if s is None or not shared:
+                s = osqp.OSQP()
+                s.setup(sp.csc_matrix(np.triu(Pi)), qi, sp.csc_matrix(Ai), li, ui, verbose=False,
+                        **kw)  # fmt: skip
+            else:
+                s.update(q=qi, l=li, u=ui)
+            r = s.solve()
+            xs.append(np.asarray(r.x))
+            its.append(r.info.iter)
+            ok += r.info.status == "solved"
+        return xs, its, ok
+
+    out = run()
+    return _median_time(run, repeats) / len(problems), out
+
+
+def _clarabel_loop(problems, repeats):
+    def run():
+        return [qp_data.clarabel_solve(*p, tol=1e-8) for p in problems]
+
+    return _median_time(run, repeats) / len(problems), run()
+
+
+def bench_a(repeats, n_qp=1024):
+    P, A, q, l, u = four_tank_mpc(n_qp)
+    problems = [(P, q[i], A, l[i], u[i]) for i in range(n_qp)]
+    refs = [qp_data.clarabel_solve(*p) for p in problems]
+    x_ref = np.stack([r[0] for r in refs])
+    rows = []
+    inv = QPSettings(kkt_solver="inverse")
+    variants = {
+        "jaxctl vmap f64 inverse eps 1e-6": (inv._replace(eps_abs=1e-6, eps_rel=1e-6), "f8"),
+        "jaxctl vmap f64 inverse eps 1e-7": (inv._replace(eps_abs=1e-7, eps_rel=1e-7), "f8"),
+        "jaxctl vmap f64 cholesky eps 1e-7": (QPSettings(eps_abs=1e-7, eps_rel=1e-7), "f8"),
+        "jaxctl vmap f64 per-member rho eps 1e-7": (
+            QPSettings(eps_abs=1e-7, eps_rel=1e-7, shared_batch=False), "f8"),
+        "jaxctl vmap f32 inverse eps 1e-5": (inv._replace(eps_abs=1e-5, eps_rel=1e-5), "f4"),
+    }  # fmt: skip
+    in_axes = (QPProblem(None, 0, None, 0, 0),)
+    for name, (s, dt) in variants.items():
+        data = QPProblem(*(jnp.asarray(v, dt) for v in (P, q, A, l, u)))
+        f = jax.jit(jax.vmap(lambda p, s=s: solve_qp(p, s), in_axes=in_axes))
+        sol = jax.block_until_ready(f(data))
+        t = _median_time(lambda f=f, data=data: jax.block_until_ready(f(data)), repeats) / n_qp
+        ok = float(np.mean(np.asarray(sol.status) == int(QPStatus.SOLVED)))
+        dev = float(np.abs(np.asarray(sol.x, np.float64) - x_ref).max())
+        it = np.asarray(sol.iterations)
+        rows.append(_row("a", name, t, float(np.mean(it)), ok, dev) | {"max_iter": int(it.max())})
+    t, (xs, its, ok) = _osqp_loop(problems, repeats, eps_abs=1e-5, eps_rel=1e-5)
+    rows.append(_row("a", "OSQP loop warm eps 1e-5", t, float(np.mean(its)), ok / n_qp,
+                     float(np.abs(np.stack(xs) - x_ref).max())))  # fmt: skip
+    t, out = _clarabel_loop(problems, 1)
+    rows.append(_row("a", "Clarabel loop", t, float("nan"),
+                     float(np.mean([o[2] == "Solved" for o in out])),
+                     float(np.abs(np.stack([o[0] for o in out]) - x_ref).max())))  # fmt: skip
+    return rows
+
+
+def bench_b(repeats):
+    from collections import defaultdict
+
+    groups = defaultdict(list)
+    for f in qp_data.mpc_files():
+        p = qp_data.load_mpc(f)
+        groups[(p[0].shape, p[2].shape)].append(p)
+    s = QPSettings(eps_abs=1e-9, eps_rel=0.0, max_iter=20000)
+    f = jax.jit(jax.vmap(lambda p: solve_qp(p, s)))
+    total_t, iters, ok, dev, n_all, all_probs = 0.0, [], 0, 0.0, 0, []
+    for probs in groups.values():
+        stacked = QPProblem(*(jnp.asarray(np.stack(v)) for v in zip(*probs, strict=True)))
+        sol = jax.block_until_ready(f(stacked))
+        total_t += _median_time(lambda st=stacked: jax.block_until_ready(f(st)), repeats)
+        x_ref = np.stack([qp_data.clarabel_solve(*p)[0] for p in probs])
+        iters += list(np.asarray(sol.iterations))
+        ok += int(np.sum(np.asarray(sol.status) == int(QPStatus.SOLVED)))
+        dev = max(dev, float(np.abs(np.asarray(sol.x) - x_ref).max()))
+        n_all += len(probs)
+        all_probs += probs
+    rows = [_row("b", "jaxctl vmap f64", total_t / n_all, float(np.mean(iters)), ok / n_all, dev)]
+    x_ref = [qp_data.clarabel_solve(*p)[0] for p in all_probs]
+    t, (xs, its, ok) = _osqp_loop(all_probs, repeats, eps_abs=1e-9, eps_rel=0.0, max_iter=20000)
+    dev = max(float(np.abs(a - b).max()) for a, b in zip(xs, x_ref, strict=True))
+    rows.append(_row("b", "OSQP loop", t, float(np.mean(its)), ok / n_all, dev))
+    t, out = _clarabel_loop(all_probs, 1)
+    rows.append(_row("b", "Clarabel loop", t, float("nan"),
+                     float(np.mean([o[2] == "Solved" for o in out])), 0.0))  # fmt: skip
+    return rows
+
+
+def bench_c(repeats):
+    s = QPSettings(eps_abs=1e-6, eps_rel=1e-6)
+    t_j, it_j, ok_j, t_o, it_o, ok_o, dev_j, dev_o, t_c = 0.0, [], 0, 0.0, [], 0, 0.0, 0.0, 0.0
+    files = qp_data.mm_files()
+    for fpath in files:
+        P, q, A, l, u, _ = qp_data.load_mm(fpath)
+        prob = QPProblem(*map(jnp.asarray, (P, q, A, l, u)))
+        t0 = time.perf_counter()
+        x_ref, _, st_ref, _ = qp_data.clarabel_solve(P, q, A, l, u)
+        t_c += time.perf_counter() - t0
+        sol = jax.block_until_ready(solve_qp(prob, s))
+        t_j += _median_time(lambda p=prob: jax.block_until_ready(solve_qp(p, s)), repeats)
+        it_j.append(int(sol.iterations))
+        solved = int(sol.status) == int(QPStatus.SOLVED)
+        ok_j += solved
+        t, (xs, its, ok) = _osqp_loop([(P, q, A, l, u)], repeats, eps_abs=1e-6, eps_rel=1e-6)
+        t_o += t
+        it_o += its
+        ok_o += ok
+        if st_ref == "Solved":
+            if solved:
+                dev_j = max(dev_j, float(np.abs(np.asarray(sol.x) - x_ref).max()))
+            if ok:
+                dev_o = max(dev_o, float(np.abs(xs[0] - x_ref).max()))
+    k = len(files)
+    return [
+        _row("c", "jaxctl per problem", t_j / k, float(np.mean(it_j)), ok_j / k, dev_j),
+        _row("c", "OSQP", t_o / k, float(np.mean(it_o)), ok_o / k, dev_o),
+        _row("c", "Clarabel", t_c / k, float("nan"), float("nan"), 0.0),
+    ]
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--json", action="store_true", help="print the figures as one JSON object")
+    ap.add_argument("--sets", default="abc", help="workloads to run, e.g. 'a' or 'abc'")
+    ap.add_argument("--repeats", type=int, default=3)
+    args = ap.parse_args(argv)
+    rows = []
+    if "a" in args.sets:
+        rows += bench_a(args.repeats)
+    if "b" in args.sets and qp_data.MPC_DIR.is_dir():
+        rows += bench_b(args.repeats)
+    if "c" in args.sets and qp_data.MM_DIR.is_dir():
+        rows += bench_c(args.repeats)
+    if args.json:
+        print(json.dumps({"rows": rows, "device": str(jax.devices()[0])}))
+        return
+    hdr = f"{'set':3s} {'solver':44s} {'us/QP':>10s} {'iter':>8s} {'success':>8s} {'max dev':>9s}"
+    print(hdr)
+    print("-" * len(hdr))
+    for r in rows:
+        print(f"{r['workload']:3s} {r['solver']:44s} {r['us_per_qp']:10.1f} {r['mean_iter']:8.1f} "
+              f"{r['success']:8.3f} {r['max_dev']:9.1e}")  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()

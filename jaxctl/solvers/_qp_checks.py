@@ -1,0 +1,136 @@
+"""Termination tests, infeasibility certificates and the rho estimate of the ADMM QP solver.
+
+All functions act on a batch of scaled iterates (leading axis ``B``) with shared scaled matrices
+and follow OSQP (Stellato et al. 2020, sec. 3.4 and 5.2; OSQP 1.0 ``auxil.c``): residuals are
+measured on the unscaled problem, infinity norms throughout.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from ._qp_scaling import Scaling
+
+#: Guard of every division (OSQP_DIVISION_TOL).
+DIVISION_TOL = 1e-30
+RHO_MIN = 1e-6
+RHO_MAX = 1e6
+
+
+def _amax(v: jax.Array) -> jax.Array:
+    """Row-wise infinity norm of ``v`` (B, k) -> (B,), zero when ``k = 0``."""
+    return jnp.max(jnp.abs(v), axis=-1, initial=0.0)
+
+
+def _support(y: jax.Array, l: jax.Array, u: jax.Array) -> jax.Array:
+    """Support function ``sum(u max(y, 0) + l min(y, 0))`` of the box.
+
+    Components of ``y`` that point into an infinite bound are rounding noise of the ADMM update
+    (exactly zero in exact arithmetic) and are ignored, which also avoids ``inf * 0``.
+    """
+    up = jnp.where((y > 0) & jnp.isfinite(u), u * y, 0.0)
+    lo = jnp.where((y < 0) & jnp.isfinite(l), l * y, 0.0)
+    return jnp.sum(up + lo, axis=-1)
+
+
+class Residuals(NamedTuple):
+    """Unscaled residuals and their tolerance scales, each ``(B,)``."""
+
+    prim: jax.Array
+    prim_scale: jax.Array
+    dual: jax.Array
+    dual_scale: jax.Array
+    gap: jax.Array
+    gap_scale: jax.Array
+    rho_estimate_ratio: jax.Array
+
+
+def residuals(P, q, A, l, u, x, z, y, scaling: Scaling) -> Residuals:
+    """Residuals of scaled iterates ``x`` (B, n), ``z``, ``y`` (B, m) on the unscaled problem.
+
+    Also returns ``sqrt(prim_rel / dual_rel)`` of OSQP's rho estimate (scaled residuals).
+    """
+    Einv = 1.0 / scaling.E
+    Dinv = 1.0 / scaling.D
+    cinv = 1.0 / scaling.c
+    Ax = x @ A.T
+    Px = x @ P
+    Aty = y @ A
+    r_prim = Ax - z
+    r_dual = Px + q + Aty
+    prim = _amax(Einv * r_prim)
+    prim_scale = jnp.maximum(_amax(Einv * Ax), _amax(Einv * z))
+    dual = cinv * _amax(Dinv * r_dual)
+    dual_scale = cinv * jnp.maximum(jnp.maximum(_amax(Dinv * Px), _amax(Dinv * Aty)), _amax(Dinv * q))
+    xPx = jnp.sum(x * Px, axis=-1)
+    qx = jnp.sum(q * x, axis=-1)
+    supp = _support(y, l, u)
+    gap = cinv * jnp.abs(xPx + qx + supp)
+    gap_scale = cinv * jnp.maximum(jnp.maximum(jnp.abs(xPx), jnp.abs(qx)), jnp.abs(supp))
+    # OSQP compute_rho_estimate, on scaled quantities.
+    pri_rel = _amax(r_prim) / (jnp.maximum(_amax(Ax), _amax(z)) + DIVISION_TOL)
+    dua_rel = _amax(r_dual) / (jnp.maximum(jnp.maximum(_amax(q), _amax(Aty)), _amax(Px)) + DIVISION_TOL)
+    ratio = jnp.sqrt(pri_rel / (dua_rel + DIVISION_TOL))
+    return Residuals(prim, prim_scale, dual, dual_scale, gap, gap_scale, ratio)
+
+
+def converged(res: Residuals, eps_abs: float, eps_rel: float, check_gap: bool) -> jax.Array:
+    """OSQP termination test ``(B,)`` bool with the given tolerances."""
+    ok = res.prim <= eps_abs + eps_rel * res.prim_scale
+    ok = ok & (res.dual <= eps_abs + eps_rel * res.dual_scale)
+    if check_gap:
+        ok = ok & (res.gap <= eps_abs + eps_rel * res.gap_scale)
+    return ok
+
+
+def primal_infeasible(A, l, u, y, dy, scaling: Scaling, eps: float, inf_l, inf_u) -> jax.Array:
+    """Primal infeasibility certificate test on the last dual step ``dy`` (B, m) -> (B,) bool.
+
+    ``dy`` certifies infeasibility when ``A' dy = 0`` and ``u' dy+ + l' dy- < 0`` (rel. to
+    ``||E dy||``). Components pushing into an infinite bound are projected out first. A step at
+    the rounding level of ``y`` (a converged iterate) certifies nothing.
+    """
+    norm = _amax(scaling.E * dy)
+    noise = 100.0 * jnp.finfo(dy.dtype).eps * _amax(scaling.E * y)
+    dy = jnp.where(inf_u, jnp.minimum(dy, 0.0), dy)
+    dy = jnp.where(inf_l, jnp.maximum(dy, 0.0), dy)
+    supp = _support(dy, l, u)
+    atdy = _amax((dy @ A) / scaling.D)
+    return (norm > DIVISION_TOL) & (norm > noise) & (supp < -eps * norm) & (atdy < eps * norm)
+
+
+def dual_infeasible(P, q, A, x, dx, scaling: Scaling, eps: float, inf_l, inf_u) -> jax.Array:
+    """Dual infeasibility certificate test on the last primal step ``dx`` (B, n) -> (B,) bool.
+
+    ``dx`` certifies unboundedness when ``P dx = 0``, ``q' dx < 0`` and ``A dx`` lies in the
+    recession cone of ``[l, u]`` (relative to ``||D dx||``).
+    """
+    norm = _amax(scaling.D * dx)
+    noise = 100.0 * jnp.finfo(dx.dtype).eps * _amax(scaling.D * x)
+    tol = eps * norm
+    cinv = 1.0 / scaling.c
+    qdx = cinv * jnp.sum(q * dx, axis=-1)
+    pdx = cinv * _amax((dx @ P) / scaling.D)
+    adx = (dx @ A.T) / scaling.E
+    bad_rows = (~inf_u & (adx > tol[:, None])) | (~inf_l & (adx < -tol[:, None]))
+    cone = ~jnp.any(bad_rows, axis=-1)
+    return (norm > DIVISION_TOL) & (norm > noise) & (qdx < -tol) & (pdx < tol) & cone
+
+
+def certificate(v: jax.Array, scale: jax.Array) -> jax.Array:
+    """Unscaled direction ``scale * v`` normalised to unit infinity norm (zero stays zero)."""
+    w = scale * v
+    nrm = _amax(w)
+    return w / jnp.where(nrm > DIVISION_TOL, nrm, 1.0)[..., None]
+
+
+def aggregate_rho(rho: jax.Array, ratio: jax.Array, active: jax.Array) -> jax.Array:
+    """Batch rho estimate: geometric mean over ``active`` members of ``rho * ratio``, clipped."""
+    est = jnp.clip(rho * ratio, RHO_MIN, RHO_MAX)
+    est = jnp.where(jnp.isfinite(est), est, rho)
+    cnt = jnp.sum(active.astype(rho.dtype))
+    logs = jnp.sum(jnp.where(active, jnp.log(est), 0.0))
+    return jnp.exp(logs / jnp.maximum(cnt, 1.0))

@@ -1,0 +1,106 @@
+"""Active-set KKT solves: OSQP solution polishing and the adjoint system of implicit gradients.
+
+At a solution, rows are guessed active as in OSQP's ``polish.c``: lower-active when
+``z - l < -y``, upper-active when ``u - z < y`` (equality rows are always active). With ``a`` the
+``(m,)`` 0/1 active mask, the dense symmetric system (fixed shape, inactive rows pinned to zero)
+
+    [ P + delta I      A' diag(a)             ] [x]   [r_x]
+    [ diag(a) A     -delta diag(a) - (I - a)  ] [y] = [r_y]
+
+is quasi-definite, hence always solvable; iterative refinement against ``delta = 0`` removes the
+regularisation bias where the unregularised system is nonsingular and stays bounded where it is
+singular (degenerate active sets), so it never produces NaN from finite data.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from . import _qp_checks as chk
+from ._qp_scaling import Scaling
+
+
+def active_set(z, y, l, u):
+    """Active masks ``(lower, upper)`` of rows, each shaped like ``y`` (OSQP polish rule)."""
+    lower = (z - l) < -y
+    upper = (u - z) < y
+    return lower & ~upper, upper
+
+
+def kkt_solve(P, A, active, r_x, r_y, delta, refine):
+    """Solve the masked KKT system above for one problem.
+
+    Args:
+        P: ``(n, n)``; A: ``(m, n)``; active: ``(m,)`` bool.
+        r_x: ``(n,)``; r_y: ``(m,)`` right-hand side (``r_y`` is zeroed on inactive rows).
+        delta: regularisation (> 0).
+        refine: number of iterative refinement steps.
+
+    Returns:
+        ``(x, y)`` with ``y = 0`` on inactive rows.
+    """
+    n = P.shape[0]
+    m = A.shape[0]
+    dtype = P.dtype
+    a = active.astype(dtype)
+    Aa = A * a[:, None]
+    top = jnp.concatenate([P, Aa.T], axis=1)
+    bot = jnp.concatenate([Aa, -jnp.diag(1.0 - a)], axis=1)
+    M0 = jnp.concatenate([top, bot], axis=0)
+    reg = jnp.concatenate([jnp.full((n,), delta, dtype), -delta * a])
+    Md = M0 + jnp.diag(reg)
+    rhs = jnp.concatenate([r_x, jnp.where(active, r_y, 0.0)])
+    lu = jax.scipy.linalg.lu_factor(Md)
+    w = jax.scipy.linalg.lu_solve(lu, rhs)
+    for _ in range(refine):
+        w = w + jax.scipy.linalg.lu_solve(lu, rhs - M0 @ w)
+    x = w[:n]
+    y = jnp.where(active, w[n : n + m], 0.0)
+    return x, y
+
+
+def _polish_one(P, q, A, l, u, z, y, delta, refine):
+    lower, upper = active_set(z, y, l, u)
+    act = lower | upper
+    b = jnp.where(upper, u, jnp.where(lower, l, 0.0))
+    return kkt_solve(P, A, act, -q, b, delta, refine)
+
+
+def polish_batch(P, q, A, l, u, x, z, y, scaling: Scaling, settings, mask):
+    """Polish solved members of a scaled batch; keep a polished member only if it is better.
+
+    Args:
+        P, A: scaled shared matrices; q ``(B, n)``, l, u, z, y ``(B, m)``, x ``(B, n)`` scaled.
+        scaling: the :class:`Scaling` of the batch.
+        settings: :class:`QPSettings` (``polish_delta``, ``polish_refine_iter``).
+        mask: ``(B,)`` members to try (those SOLVED).
+
+    Returns:
+        ``(x, z, y, prim, dual, gap)``: scaled iterates and unscaled residuals of the kept ones.
+    """
+    xp, yp = jax.vmap(
+        lambda qi, li, ui, zi, yi: _polish_one(
+            P, qi, A, li, ui, zi, yi, settings.polish_delta, settings.polish_refine_iter
+        )
+    )(q, l, u, z, y)
+    zp = jnp.clip(xp @ A.T, l, u)
+    r0 = chk.residuals(P, q, A, l, u, x, z, y, scaling)
+    r1 = chk.residuals(P, q, A, l, u, xp, zp, yp, scaling)
+    tiny = 1e-10
+    better = ((r1.prim < r0.prim) & (r1.dual < r0.dual)) | (
+        ((r1.prim < r0.prim) & (r0.dual < tiny)) | ((r1.dual < r0.dual) & (r0.prim < tiny))
+    )
+    finite = jnp.all(jnp.isfinite(xp), axis=-1) & jnp.all(jnp.isfinite(yp), axis=-1)
+    # A wrong active-set guess (a dual of the wrong sign) still gives tiny residuals; the duality
+    # gap exposes it, so the polished point must not increase the gap either.
+    take = mask & better & finite & (r1.gap <= r0.gap)
+    t2 = take[:, None]
+    return (
+        jnp.where(t2, xp, x),
+        jnp.where(t2, zp, z),
+        jnp.where(t2, yp, y),
+        jnp.where(take, r1.prim, r0.prim),
+        jnp.where(take, r1.dual, r0.dual),
+        jnp.where(take, r1.gap, r0.gap),
+    )

@@ -1,0 +1,182 @@
+"""Public entry point :func:`solve_qp` and its input validation."""
+
+from __future__ import annotations
+
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ._qp_diff import make_diff_core
+from ._qp_types import QPProblem, QPSettings, QPSolution, QPStatus
+
+_KKT_SOLVERS = ("cholesky", "inverse")
+_DEFAULT_SETTINGS = QPSettings()
+
+
+def validate_settings(s: QPSettings) -> None:
+    """Raise ``ValueError`` for inconsistent :class:`QPSettings`."""
+    if not isinstance(s, QPSettings):
+        raise ValueError(f"settings must be a QPSettings, got {type(s).__name__}")
+    for name in ("rho", "sigma", "eps_prim_inf", "eps_dual_inf", "polish_delta"):
+        v = getattr(s, name)
+        if not (np.isfinite(v) and v > 0):
+            raise ValueError(f"settings.{name} must be finite and > 0, got {v!r}")
+    for name in ("eps_abs", "eps_rel"):
+        v = getattr(s, name)
+        if not (np.isfinite(v) and v >= 0):
+            raise ValueError(f"settings.{name} must be finite and >= 0, got {v!r}")
+    if not 0.0 < s.alpha < 2.0:
+        raise ValueError(f"settings.alpha must lie in (0, 2), got {s.alpha!r}")
+    for name in ("max_iter", "check_interval", "adaptive_rho_interval"):
+        v = getattr(s, name)
+        if not (isinstance(v, (int, np.integer)) and v >= 1):
+            raise ValueError(f"settings.{name} must be an integer >= 1, got {v!r}")
+    if s.adaptive_rho_interval % s.check_interval:
+        raise ValueError(
+            "settings.adaptive_rho_interval must be a multiple of check_interval, got "
+            f"{s.adaptive_rho_interval} and {s.check_interval}"
+        )
+    if not s.adaptive_rho_tolerance >= 1.0:
+        raise ValueError("settings.adaptive_rho_tolerance must be >= 1")
+    if not (isinstance(s.scaling, (int, np.integer)) and s.scaling >= 0):
+        raise ValueError(f"settings.scaling must be an integer >= 0, got {s.scaling!r}")
+    if not (isinstance(s.polish_refine_iter, (int, np.integer)) and s.polish_refine_iter >= 0):
+        raise ValueError("settings.polish_refine_iter must be an integer >= 0")
+    if s.kkt_solver not in _KKT_SOLVERS:
+        raise ValueError(f"settings.kkt_solver must be one of {_KKT_SOLVERS}, got {s.kkt_solver!r}")
+
+
+def _as_array(name, v):
+    if hasattr(v, "toarray") and not isinstance(v, (jax.Array, np.ndarray)):
+        v = v.toarray()  # scipy.sparse convenience
+    if isinstance(v, jax.core.Tracer):
+        arr = v
+    else:
+        arr = np.asarray(v) if not isinstance(v, jax.Array) else v
+    kind = np.dtype(arr.dtype).kind
+    if kind not in "fiub":
+        raise ValueError(f"{name} must be a real array, got dtype {arr.dtype}")
+    return arr
+
+
+def _concrete(v):
+    return not isinstance(v, jax.core.Tracer)
+
+
+def validate_problem(problem: QPProblem) -> QPProblem:
+    """Check shapes, dtypes and (for concrete arrays) values; return arrays of one float dtype.
+
+    Raises:
+        ValueError: bad shapes or dtypes, non-finite ``P``, ``q``, ``A``, NaN bounds, ``l > u``,
+            ``l = +inf`` or ``u = -inf``, a non-symmetric or (clearly) indefinite ``P``.
+    """
+    if not isinstance(problem, tuple) or len(problem) != 5:
+        raise ValueError("problem must be a QPProblem(P, q, A, l, u)")
+    names = ("P", "q", "A", "l", "u")
+    arrs = [_as_array(n_, v) for n_, v in zip(names, problem, strict=True)]
+    P, q, A, l, u = arrs
+    if P.ndim != 2 or P.shape[0] != P.shape[1] or P.shape[0] < 1:
+        raise ValueError(f"P must be square (n, n) with n >= 1, got shape {P.shape}")
+    n = P.shape[0]
+    if q.shape != (n,):
+        raise ValueError(f"q must have shape ({n},), got {q.shape}")
+    if A.ndim != 2 or A.shape[1] != n:
+        raise ValueError(f"A must have shape (m, {n}), got {A.shape}")
+    m = A.shape[0]
+    for name, v in (("l", l), ("u", u)):
+        if v.shape != (m,):
+            raise ValueError(f"{name} must have shape ({m},), got {v.shape}")
+    floats = [np.dtype(a.dtype) for a in arrs if np.dtype(a.dtype).kind == "f"]
+    # common floating dtype; integer-only data takes JAX's default float (float32 without x64)
+    dtype = np.result_type(*floats) if floats else np.dtype(jnp.asarray(0.0).dtype)
+    if all(_concrete(a) for a in arrs):
+        Pn, qn, An, ln, un = (np.asarray(a, dtype=np.float64) for a in arrs)
+        for name, v in (("P", Pn), ("q", qn), ("A", An)):
+            if not np.all(np.isfinite(v)):
+                raise ValueError(f"{name} must be finite")
+        if np.any(np.isnan(ln)) or np.any(np.isnan(un)):
+            raise ValueError("l and u must not contain NaN")
+        if np.any(ln > un):
+            i = int(np.argmax(ln > un))
+            raise ValueError(f"l must be <= u; row {i} has l = {ln[i]!r} > u = {un[i]!r}")
+        if np.any(ln == np.inf) or np.any(un == -np.inf):
+            raise ValueError("l must be < +inf and u must be > -inf")
+        scale = max(1.0, float(np.max(np.abs(Pn))))
+        tol = 1e3 * np.finfo(dtype).eps * scale
+        if np.max(np.abs(Pn - Pn.T)) > tol:
+            raise ValueError("P must be symmetric (pass (P + P.T) / 2 for the cost 1/2 x'Px)")
+        if n <= 500 and np.linalg.eigvalsh(Pn).min() < -1e3 * tol:
+            raise ValueError("P must be positive semidefinite")
+    cast = [jnp.asarray(a, dtype=dtype) for a in arrs]
+    return QPProblem(*cast)
+
+
+@functools.lru_cache(maxsize=64)
+def _jitted(settings: QPSettings):
+    core = make_diff_core(settings)
+
+    def run(P, q, A, l, u, x0, z0, y0, rho0):
+        x, y, z, status, iters, prim, dual, gap, rho = core(P, q, A, l, u, x0, z0, y0, rho0)
+        obj = 0.5 * jnp.dot(x, P @ x) + jnp.dot(q, x)
+        obj = jnp.where(status == int(QPStatus.PRIMAL_INFEASIBLE), jnp.inf, obj)
+        obj = jnp.where(status == int(QPStatus.DUAL_INFEASIBLE), -jnp.inf, obj)
+        stop = jax.lax.stop_gradient
+        return QPSolution(x, y, z, status, iters, stop(prim), stop(dual), stop(gap), obj, stop(rho))
+
+    return jax.jit(run)
+
+
+def solve_qp(
+    problem: QPProblem, settings: QPSettings = _DEFAULT_SETTINGS, init: QPSolution | None = None
+) -> QPSolution:
+    """Solve ``min 1/2 x'Px + q'x  s.t.  l <= Ax <= u`` by ADMM (the OSQP algorithm).
+
+    Works under ``jit``, ``vmap`` (with unbatched ``P`` and ``A`` the batch shares one scaling
+    and factorisation) and reverse-mode ``grad`` (implicit differentiation of the KKT system).
+
+    Args:
+        problem: :class:`QPProblem` with ``P`` (n, n), ``q`` (n,), ``A`` (m, n), ``l``, ``u``
+            (m,). Arrays are cast to their common floating dtype (float32 or float64).
+        settings: static :class:`QPSettings`.
+        init: a previous :class:`QPSolution` of a problem of the same shape to warm-start
+            ``x``, ``z``, ``y`` and ``rho``.
+
+    Returns:
+        :class:`QPSolution`; check ``status`` (a :class:`QPStatus` code).
+
+    Raises:
+        ValueError: invalid problem data or settings (checked before tracing; value checks only
+            for concrete arrays).
+
+    Example:
+        >>> import jax.numpy as jnp
+        >>> from jaxctl.solvers import QPProblem, QPSettings, solve_qp
+        >>> prob = QPProblem(jnp.eye(2), jnp.array([1.0, -1.0]), jnp.eye(2),
+        ...                  jnp.array([0.0, 0.0]), jnp.array([1.0, 1.0]))
+        >>> sol = solve_qp(prob, QPSettings(eps_abs=1e-8, eps_rel=1e-8))
+        >>> [round(float(v), 3) + 0.0 for v in sol.x]
+        [0.0, 1.0]
+    """
+    validate_settings(settings)
+    P, q, A, l, u = validate_problem(problem)
+    dtype = P.dtype
+    n, m = q.shape[0], l.shape[0]
+    if init is None:
+        x0 = jnp.zeros((n,), dtype)
+        z0 = jnp.zeros((m,), dtype)
+        y0 = jnp.zeros((m,), dtype)
+        rho0 = jnp.asarray(settings.rho, dtype)
+    else:
+        x0, z0, y0 = (jnp.asarray(v, dtype) for v in (init.x, init.z, init.y))
+        rho0 = jnp.asarray(init.rho, dtype)
+        if x0.shape != (n,) or z0.shape != (m,) or y0.shape != (m,) or rho0.shape != ():
+            raise ValueError("init must be a QPSolution of a problem with the same n and m")
+        if _concrete(x0) and not (
+            np.all(np.isfinite(np.asarray(x0)))
+            and np.all(np.isfinite(np.asarray(y0)))
+            and np.all(np.isfinite(np.asarray(z0)))
+        ):
+            raise ValueError("init must be finite")
+    return _jitted(settings)(P, q, A, l, u, x0, z0, y0, rho0)

@@ -1,0 +1,197 @@
+"""Types of the ADMM QP solver: problem, settings, solution and status codes.
+
+The problem is the one OSQP solves (Stellato et al., "OSQP: an operator splitting solver for
+quadratic programs", Math. Prog. Comp. 2020, eq. 1)::
+
+    minimise    1/2 x' P x + q' x
+    subject to  l <= A x <= u
+
+with ``P`` symmetric positive semidefinite, ``l`` and ``u`` allowed to hold ``-inf`` / ``+inf`` and
+equality rows written as ``l[i] == u[i]``.
+"""
+
+from __future__ import annotations
+
+import enum
+from typing import NamedTuple
+
+import jax
+
+
+class QPStatus(enum.IntEnum):
+    """Integer status of :func:`solve_qp`, stored as an ``int32`` array in :class:`QPSolution`.
+
+    Use ``QPStatus(int(solution.status)).message`` for a human-readable explanation, or
+    :func:`raise_if_failed` outside ``jit``.
+    """
+
+    SOLVED = 0
+    SOLVED_INACCURATE = 1
+    MAX_ITER = 2
+    PRIMAL_INFEASIBLE = 3
+    DUAL_INFEASIBLE = 4
+    PRIMAL_INFEASIBLE_INACCURATE = 5
+    DUAL_INFEASIBLE_INACCURATE = 6
+    NUMERICAL_ERROR = 7
+
+    @property
+    def message(self) -> str:
+        """One-line explanation of the status."""
+        return _MESSAGES[self]
+
+    @property
+    def is_solved(self) -> bool:
+        """Whether the status is SOLVED or SOLVED_INACCURATE."""
+        return self in (QPStatus.SOLVED, QPStatus.SOLVED_INACCURATE)
+
+
+_MESSAGES = {
+    QPStatus.SOLVED: "Solved to the requested tolerances (eps_abs, eps_rel).",
+    QPStatus.SOLVED_INACCURATE: (
+        "max_iter reached; the iterate meets the termination test only with tolerances 10x looser."
+    ),
+    QPStatus.MAX_ITER: "max_iter reached without meeting the termination test.",
+    QPStatus.PRIMAL_INFEASIBLE: (
+        "The problem is primal infeasible; `y` holds the certificate (A'y = 0, support < 0)."
+    ),
+    QPStatus.DUAL_INFEASIBLE: (
+        "The problem is dual infeasible (unbounded below); `x` holds the certificate direction."
+    ),
+    QPStatus.PRIMAL_INFEASIBLE_INACCURATE: (
+        "max_iter reached; primal infeasibility detected only with 10x looser tolerances."
+    ),
+    QPStatus.DUAL_INFEASIBLE_INACCURATE: (
+        "max_iter reached; dual infeasibility detected only with 10x looser tolerances."
+    ),
+    QPStatus.NUMERICAL_ERROR: (
+        "A non-finite value appeared in the iterates; the last finite iterate is returned."
+    ),
+}
+
+#: Internal marker of a problem whose iterations still run (never returned).
+RUNNING = -1
+
+
+class QPProblem(NamedTuple):
+    """Data of ``min 1/2 x'Px + q'x  s.t.  l <= Ax <= u``.
+
+    Attributes:
+        P: ``(n, n)`` symmetric positive semidefinite cost matrix.
+        q: ``(n,)`` linear cost.
+        A: ``(m, n)`` constraint matrix (``m = 0`` allowed).
+        l: ``(m,)`` lower bounds, ``-inf`` allowed.
+        u: ``(m,)`` upper bounds, ``+inf`` allowed; ``l[i] == u[i]`` is an equality row.
+    """
+
+    P: jax.Array
+    q: jax.Array
+    A: jax.Array
+    l: jax.Array
+    u: jax.Array
+
+
+class QPSettings(NamedTuple):
+    """Static settings of :func:`solve_qp` (hashable: changing them recompiles).
+
+    Defaults are those of OSQP 1.0 (Python interface 1.1), except that polishing is off and
+    ``max_iter`` is rounded up to a multiple of ``check_interval``.
+
+    Attributes:
+        rho: initial ADMM step size of inequality rows (equality rows use ``1e3 * rho``, free rows
+            ``1e-6``).
+        sigma: regularisation of the x-update.
+        alpha: over-relaxation parameter in ``(0, 2)``.
+        eps_abs: absolute tolerance of the termination test.
+        eps_rel: relative tolerance of the termination test.
+        eps_prim_inf: tolerance of the primal infeasibility certificate.
+        eps_dual_inf: tolerance of the dual infeasibility certificate.
+        max_iter: maximum number of ADMM iterations (rounded up to ``check_interval``).
+        check_interval: iterations between two termination checks (OSQP ``check_termination``).
+        check_dualgap: also require the duality gap to meet the tolerances (as OSQP 1.0).
+        adaptive_rho: adapt rho from the ratio of primal and dual residuals.
+        adaptive_rho_interval: iterations between rho updates; a multiple of ``check_interval``.
+        adaptive_rho_tolerance: adopt a new rho only if it differs by this factor (>= 1).
+        scaling: number of Ruiz equilibration passes (0 disables scaling).
+        polish: try to polish the solution by an active-set KKT solve after ADMM.
+        polish_delta: regularisation of the polishing KKT system.
+        polish_refine_iter: iterative refinement steps of polishing.
+        kkt_solver: ``"cholesky"`` (triangular solves, most accurate) or ``"inverse"`` (explicit
+            inverse of the reduced KKT matrix applied as a matrix product: faster for batches
+            with shared ``P``, ``A`` but less accurate on ill-conditioned problems).
+        shared_batch: under ``jax.vmap`` with unbatched ``P`` and ``A``, solve the batch with one
+            scaling, one factorisation and a batch-shared rho (matrix-matrix iterations). If
+            False, every member runs its own solver (own rho and factorisation).
+    """
+
+    rho: float = 0.1
+    sigma: float = 1e-6
+    alpha: float = 1.6
+    eps_abs: float = 1e-3
+    eps_rel: float = 1e-3
+    eps_prim_inf: float = 1e-4
+    eps_dual_inf: float = 1e-4
+    max_iter: int = 4000
+    check_interval: int = 25
+    check_dualgap: bool = True
+    adaptive_rho: bool = True
+    adaptive_rho_interval: int = 50
+    adaptive_rho_tolerance: float = 5.0
+    scaling: int = 10
+    polish: bool = False
+    polish_delta: float = 1e-6
+    polish_refine_iter: int = 3
+    kkt_solver: str = "cholesky"
+    shared_batch: bool = True
+
+
+class QPSolution(NamedTuple):
+    """Result of :func:`solve_qp`; pass it as ``init`` to warm-start the next solve.
+
+    Attributes:
+        x: ``(n,)`` primal solution (dual infeasibility certificate if DUAL_INFEASIBLE).
+        y: ``(m,)`` dual solution, ``y > 0`` at active upper bounds, ``y < 0`` at active lower
+            bounds (primal infeasibility certificate if PRIMAL_INFEASIBLE).
+        z: ``(m,)`` constraint values ``A x`` projected on ``[l, u]``.
+        status: ``()`` int32, a :class:`QPStatus` code.
+        iterations: ``()`` int32, ADMM iterations run.
+        primal_residual: ``()`` ``||A x - z||_inf`` (unscaled).
+        dual_residual: ``()`` ``||P x + q + A'y||_inf`` (unscaled).
+        duality_gap: ``()`` ``|x'Px + q'x + sup_{l<=v<=u} y'v|`` (unscaled).
+        objective: ``()`` ``1/2 x'Px + q'x``.
+        rho: ``()`` final rho of inequality rows (in scaled space), reused by warm starts.
+    """
+
+    x: jax.Array
+    y: jax.Array
+    z: jax.Array
+    status: jax.Array
+    iterations: jax.Array
+    primal_residual: jax.Array
+    dual_residual: jax.Array
+    duality_gap: jax.Array
+    objective: jax.Array
+    rho: jax.Array
+
+
+def raise_if_failed(solution: QPSolution, allow_inaccurate: bool = True) -> QPSolution:
+    """Raise ``RuntimeError`` unless every status in ``solution`` is a success (outside jit).
+
+    Args:
+        solution: a (possibly batched) :class:`QPSolution` with concrete arrays.
+        allow_inaccurate: also accept SOLVED_INACCURATE.
+
+    Returns:
+        ``solution`` unchanged.
+    """
+    import numpy as np
+
+    codes = np.atleast_1d(np.asarray(solution.status))
+    ok = {int(QPStatus.SOLVED)} | ({int(QPStatus.SOLVED_INACCURATE)} if allow_inaccurate else set())
+    bad = [int(c) for c in codes if int(c) not in ok]
+    if bad:
+        first = QPStatus(bad[0])
+        raise RuntimeError(
+            f"solve_qp failed for {len(bad)} of {codes.size} problems; first status "
+            f"{first.name}: {first.message}"
+        )
+    return solution

@@ -1,0 +1,62 @@
+"""The QP solver on the shared peer test sets (skipped when ../shared is absent).
+
+The 60 MPC problems run at eps_abs 1e-9, eps_rel 0 in two vmapped calls (one per problem shape,
+so two compilations). The 36 small Maros-Meszaros problems compile once per shape and are
+``slow`` (run with ``JAXCTL_SLOW=1``).
+"""
+
+import os
+from collections import defaultdict
+
+import jax
+import numpy as np
+import pytest
+from qp_data import MM_DIR, MPC_DIR, clarabel_solve, load_mm, load_mpc, mm_files, osqp_solve
+
+from jaxctl.solvers import QPProblem, QPSettings, QPStatus, solve_qp
+
+slow = pytest.mark.skipif(not os.environ.get("JAXCTL_SLOW"), reason="slow: set JAXCTL_SLOW=1")
+
+
+def test_mpc_set_matches_clarabel():
+    if not MPC_DIR.is_dir():
+        pytest.skip(f"{MPC_DIR} absent")
+    groups = defaultdict(list)
+    for f in sorted(MPC_DIR.glob("*.npz")):
+        prob = load_mpc(f)
+        groups[(prob[0].shape, prob[2].shape)].append((f.stem, prob))
+    assert sum(len(g) for g in groups.values()) == 60
+    s = QPSettings(eps_abs=1e-9, eps_rel=0.0, max_iter=20000)
+    solve = jax.jit(jax.vmap(lambda p: solve_qp(p, s)))
+    for members in groups.values():
+        stacked = QPProblem(*(np.stack(v) for v in zip(*(p for _, p in members), strict=True)))
+        sol = solve(stacked)
+        for i, (name, prob) in enumerate(members):
+            _, _, status_ref, obj_ref = clarabel_solve(*prob)
+            assert status_ref == "Solved", name
+            assert int(sol.status[i]) == QPStatus.SOLVED, name
+            err = abs(float(sol.objective[i]) - obj_ref) / max(1.0, abs(obj_ref))
+            assert err <= 1e-6, (name, err)
+
+
+# Measured (eps_abs = eps_rel = 1e-6, max_iter 4000, no polishing): OSQP 1.1 solves 31 of 36,
+# jaxctl solves the same 31 (plus KSIP as SOLVED_INACCURATE); neither solves QISRAEL, QPCBOEI2,
+# QSCAGR7, QSHARE2B within 4000 iterations.
+@slow
+def test_maros_meszaros_solves_at_least_as_many_as_osqp():
+    if not MM_DIR.is_dir():
+        pytest.skip(f"{MM_DIR} absent")
+    s = QPSettings(eps_abs=1e-6, eps_rel=1e-6, max_iter=4000)
+    n_osqp = n_jax = 0
+    for f in mm_files():
+        P, q, A, l, u, _ = load_mm(f)
+        _, _, st_osqp, _ = osqp_solve(P, q, A, l, u, eps_abs=1e-6, eps_rel=1e-6, max_iter=4000)
+        sol = solve_qp(QPProblem(P, q, A, l, u), s)
+        ok = int(sol.status) == QPStatus.SOLVED
+        n_osqp += st_osqp == "solved"
+        n_jax += ok
+        if ok:
+            _, _, st_ref, obj_ref = clarabel_solve(P, q, A, l, u)
+            if st_ref == "Solved":
+                assert abs(float(sol.objective) - obj_ref) <= 1e-4 * max(1.0, abs(obj_ref)), f
+    assert n_jax >= n_osqp, (n_jax, n_osqp)
