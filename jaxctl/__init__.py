@@ -12,6 +12,26 @@ from ._discretize import DiscreteMatrices as DiscreteMatrices
 from ._discretize import c2d as c2d
 from ._discretize import c2d_matrices as c2d_matrices
 from ._integrate import rk4_step as rk4_step
+from ._lqr import LQEResult as LQEResult
+from ._lqr import LQRResult as LQRResult
+from ._lqr import ctrb as ctrb
+from ._lqr import dlqe as dlqe
+from ._lqr import dlqr as dlqr
+from ._lqr import lqe as lqe
+from ._lqr import lqr as lqr
+from ._lqr import obsv as obsv
+from ._lqr import place as place
+from ._matrix_equations import CareResult as CareResult
+from ._matrix_equations import DareResult as DareResult
+from ._matrix_equations import RiccatiSolution as RiccatiSolution
+from ._matrix_equations import RiccatiStatus as RiccatiStatus
+from ._matrix_equations import care as care
+from ._matrix_equations import check_riccati as check_riccati
+from ._matrix_equations import dare as dare
+from ._matrix_equations import dlyap as dlyap
+from ._matrix_equations import lyap as lyap
+from ._matrix_equations import solve_care as solve_care
+from ._matrix_equations import solve_dare as solve_dare
 from ._plant import Plant as Plant
 from ._plant import StateSpace as StateSpace
 from ._plant import pytree_dataclass as pytree_dataclass
@@ -31,6 +51,7 @@ from ._transfer import ss2tf as ss2tf
 from ._transfer import tf as tf
 from ._transfer import tf2ss as tf2ss
 from .controllers import cascade as cascade
+from .controllers import lqg as lqg
 from .controllers import pid as pid
 from .controllers import state_feedback as state_feedback
 

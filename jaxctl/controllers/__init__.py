@@ -1,5 +1,13 @@
 """Controllers: each a :class:`jaxctl.Controller` built by a factory function."""
 
+from ._kalman import KalmanFilterResult as KalmanFilterResult
+from ._kalman import KalmanState as KalmanState
+from ._kalman import LQGState as LQGState
+from ._kalman import kalman_filter as kalman_filter
+from ._kalman import kalman_init as kalman_init
+from ._kalman import kalman_predict as kalman_predict
+from ._kalman import kalman_update as kalman_update
+from ._kalman import lqg as lqg
 from ._pid import CascadeState as CascadeState
 from ._pid import PIDState as PIDState
 from ._pid import cascade as cascade
@@ -7,4 +15,19 @@ from ._pid import pid as pid
 from ._state_feedback import StateFeedbackState as StateFeedbackState
 from ._state_feedback import state_feedback as state_feedback
 
-__all__ = ["CascadeState", "PIDState", "StateFeedbackState", "cascade", "pid", "state_feedback"]
+__all__ = [
+    "CascadeState",
+    "KalmanFilterResult",
+    "KalmanState",
+    "LQGState",
+    "PIDState",
+    "StateFeedbackState",
+    "cascade",
+    "kalman_filter",
+    "kalman_init",
+    "kalman_predict",
+    "kalman_update",
+    "lqg",
+    "pid",
+    "state_feedback",
+]

@@ -1,0 +1,512 @@
+"""Lyapunov, Sylvester and algebraic Riccati equations, differentiable and jit/vmap-safe.
+
+Conventions and return orders follow python-control (``control.lyap``, ``dlyap``, ``care``, ``dare``):
+
+- ``lyap(A, Q)``: ``A X + X A^T + Q = 0``; ``lyap(A, Q, C)``: ``A X + X Q + C = 0``.
+- ``dlyap(A, Q)``: ``A X A^T - X + Q = 0``; ``dlyap(A, Q, C)``: ``A X Q^T - X + C = 0``.
+- ``care``: ``A^T X + X A - (X B + S) R^{-1} (B^T X + S^T) + Q = 0``, ``G = R^{-1} (B^T X + S^T)``.
+- ``dare``: ``A^T X A - X - (A^T X B + S)(B^T X B + R)^{-1}(B^T X A + S^T) + Q = 0``,
+  ``G = (B^T X B + R)^{-1} (B^T X A + S^T)``.
+
+Algorithms. Linear matrix equations are solved by Kronecker vectorisation and one LU factorisation
+(``O(n^6)`` flops, meant for ``n <= ~40``; it runs on any backend). The CARE is solved by the matrix sign
+function of the Hamiltonian (Newton iteration with determinant scaling, Byers 1987) followed by a
+least-squares solve for the stable invariant subspace; the DARE by the structured doubling algorithm (Chu,
+Fan & Lin 2005). Both iterate inside one ``lax.while_loop`` and finish with one Newton (Kleinman / Hewer)
+refinement step, which keeps ill-conditioned cases (nearly singular ``R``, tiny ``Q``) accurate.
+Derivatives are implicit (``jax.custom_jvp``; reverse mode works by transposition): the tangent ``dX``
+solves the closed-loop Lyapunov (CARE) or Stein (DARE) equation ``Acl^T dX + dX Acl + dF = 0`` /
+``Acl^T dX Acl - dX + dF = 0`` with ``Acl = A - B G`` and ``dF`` the derivative of the Riccati residual at
+fixed ``X``; the iteration is never unrolled.
+
+Failures. ``solve_care``/``solve_dare`` return a :class:`RiccatiSolution` with a ``status``
+(:class:`RiccatiStatus`), iteration count and relative residual; these work inside ``jit``. ``care``/``dare``
+return python-control's ``(X, L, G)`` and, with ``check=True`` (default), raise ``ValueError`` when called on
+concrete (non-traced) inputs whose solution failed (e.g. an unstabilisable pair). Inside ``jit``/``vmap``/
+``grad`` the check cannot run: a failed solve there returns non-finite or non-stabilising ``X``; call
+``solve_*`` and inspect ``status`` (or :func:`check_riccati` outside jit) to detect it.
+"""
+
+from __future__ import annotations
+
+import enum
+from functools import partial
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import jax.scipy.linalg as jsl
+import numpy as np
+from jax import lax
+
+__all__ = [
+    "CareResult",
+    "DareResult",
+    "RiccatiSolution",
+    "RiccatiStatus",
+    "care",
+    "check_riccati",
+    "dare",
+    "dlyap",
+    "lyap",
+    "solve_care",
+    "solve_dare",
+]
+
+
+# ----------------------------------------------------------------------------------------- validation
+def _concrete(*xs) -> bool:
+    return not any(isinstance(x, jax.core.Tracer) for x in xs if x is not None)
+
+
+def _arr(x):
+    """Concrete inputs become NumPy arrays (validated and reshaped on the host, no tiny XLA compiles)."""
+    return x if isinstance(x, jax.core.Tracer) else np.asarray(x)
+
+
+def _float_dtype(*xs):
+    dts = [_arr(x).dtype for x in xs if x is not None]
+    dts = [d if jnp.issubdtype(d, jnp.inexact) else jnp.result_type(float) for d in dts]
+    return jax.dtypes.canonicalize_dtype(np.result_type(*dts))
+
+
+def _mat(name, M, shape, dtype):
+    """Cast ``M`` to a ``dtype`` matrix of ``shape`` (1-D and 0-D promoted), ValueError otherwise."""
+    M = _arr(M)
+    if M.ndim < 2 and shape[1] == 1 and M.size == shape[0]:
+        M = M.reshape(shape)
+    elif M.ndim == 0 and shape == (1, 1):
+        M = M.reshape(1, 1)
+    if M.shape != tuple(shape):
+        raise ValueError(f"{name} must have shape {tuple(shape)}, got {M.shape}")
+    if _concrete(M) and not np.all(np.isfinite(np.asarray(M))):
+        raise ValueError(f"{name} has non-finite entries")
+    return M.astype(dtype)
+
+
+def _square(name, A):
+    A = _arr(A)
+    if A.ndim == 0:
+        A = A.reshape(1, 1)
+    if A.ndim != 2 or A.shape[0] != A.shape[1]:
+        raise ValueError(f"{name} must be a square matrix, got shape {A.shape}")
+    return A
+
+
+def _check_symmetric(name, M, positive=False):
+    if not _concrete(M):
+        return
+    M = np.asarray(M)
+    scale = max(1.0, float(np.max(np.abs(M))))
+    if np.max(np.abs(M - M.T)) > 1e-8 * scale:
+        raise ValueError(f"{name} must be symmetric")
+    if positive and np.min(np.linalg.eigvalsh(0.5 * (M + M.T))) <= 0:
+        raise ValueError(f"{name} must be symmetric positive definite")
+
+
+def _sym(M):
+    return 0.5 * (M + M.T)
+
+
+# ------------------------------------------------------------------------------ linear matrix equations
+def _sylvester_matrix(A, B):
+    """Row-major Kronecker matrix of ``X -> A X + X B``."""
+    return jnp.kron(A, jnp.eye(B.shape[0], dtype=A.dtype)) + jnp.kron(jnp.eye(A.shape[0], dtype=A.dtype), B.T)
+
+
+def _stein_matrix(A, B):
+    """Row-major Kronecker matrix of ``X -> A X B - X``."""
+    return jnp.kron(A, B.T) - jnp.eye(A.shape[0] * B.shape[0], dtype=A.dtype)
+
+
+def _lu_solve(lu, C):
+    return jsl.lu_solve(lu, -C.reshape(-1)).reshape(C.shape)
+
+
+@jax.custom_jvp
+def _sylvester(A, B, C):
+    """``X`` with ``A X + X B + C = 0``; ``A (n, n)``, ``B (m, m)``, ``C (n, m)``."""
+    return _lu_solve(jsl.lu_factor(_sylvester_matrix(A, B)), C)
+
+
+@_sylvester.defjvp
+def _sylvester_jvp(primals, tangents):
+    (A, B, C), (dA, dB, dC) = primals, tangents
+    lu = jsl.lu_factor(_sylvester_matrix(A, B))
+    X = _lu_solve(lu, C)
+    return X, _lu_solve(lu, dC + dA @ X + X @ dB)
+
+
+@jax.custom_jvp
+def _stein(A, B, C):
+    """``X`` with ``A X B - X + C = 0``; ``A (n, n)``, ``B (m, m)``, ``C (n, m)``."""
+    return _lu_solve(jsl.lu_factor(_stein_matrix(A, B)), C)
+
+
+@_stein.defjvp
+def _stein_jvp(primals, tangents):
+    (A, B, C), (dA, dB, dC) = primals, tangents
+    lu = jsl.lu_factor(_stein_matrix(A, B))
+    X = _lu_solve(lu, C)
+    return X, _lu_solve(lu, dC + dA @ X @ B + A @ X @ dB)
+
+
+_jit_sylvester = jax.jit(_sylvester)
+_jit_stein = jax.jit(_stein)
+
+
+def lyap(A, Q, C=None):
+    """Continuous Lyapunov ``A X + X A^T + Q = 0`` or Sylvester ``A X + X Q + C = 0`` equation.
+
+    Args:
+        A: ``(n, n)``.
+        Q: ``(n, n)`` (symmetric for the Lyapunov equation), or ``(m, m)`` when ``C`` is given.
+        C: optional ``(n, m)``; selects the Sylvester equation.
+
+    Returns:
+        X: ``(n, n)`` or ``(n, m)``. Unique when no two eigenvalues of ``A`` and ``-A^T`` (``-Q``) coincide.
+
+    Example:
+        >>> import jax.numpy as jnp
+        >>> X = lyap(jnp.array([[-1.0]]), jnp.array([[2.0]]))  # -2 X + 2 = 0
+        >>> float(X[0, 0])
+        1.0
+    """
+    A, Q = _square("A", A), _square("Q", Q)
+    dtype = _float_dtype(A, Q, C)
+    A = _mat("A", A, A.shape, dtype)
+    if C is None:
+        Q = _mat("Q", Q, A.shape, dtype)
+        return _jit_sylvester(A, A.T, Q)
+    Q = _mat("Q", Q, Q.shape, dtype)
+    return _jit_sylvester(A, Q, _mat("C", C, (A.shape[0], Q.shape[0]), dtype))
+
+
+def dlyap(A, Q, C=None):
+    """Discrete Lyapunov ``A X A^T - X + Q = 0`` or Sylvester ``A X Q^T - X + C = 0`` equation.
+
+    Args:
+        A: ``(n, n)``.
+        Q: ``(n, n)`` (symmetric for the Lyapunov equation), or ``(m, m)`` when ``C`` is given.
+        C: optional ``(n, m)``; selects the Sylvester (Stein) equation.
+
+    Returns:
+        X: ``(n, n)`` or ``(n, m)``; unique when no product of eigenvalues ``lambda_i(A) lambda_j(Q)`` is 1.
+    """
+    A, Q = _square("A", A), _square("Q", Q)
+    dtype = _float_dtype(A, Q, C)
+    A = _mat("A", A, A.shape, dtype)
+    if C is None:
+        Q = _mat("Q", Q, A.shape, dtype)
+        return _jit_stein(A, A.T, Q)
+    Q = _mat("Q", Q, Q.shape, dtype)
+    return _jit_stein(A, Q.T, _mat("C", C, (A.shape[0], Q.shape[0]), dtype))
+
+
+# ------------------------------------------------------------------------------------------ Riccati
+class RiccatiStatus(enum.IntEnum):
+    """Outcome of a Riccati solve (``RiccatiSolution.status``)."""
+
+    SUCCESS = 0
+    MAX_STEPS_REACHED = 1
+    NONFINITE = 2
+    NOT_STABILISING = 3
+    INACCURATE = 4
+
+    @property
+    def message(self) -> str:
+        return {
+            0: "success",
+            1: "the iteration did not converge within max_steps",
+            2: "the solution is not finite (is (A, B) stabilisable and R nonsingular?)",
+            3: "the closed loop A - B G is not stable: (A, B) is not stabilisable or (Q, A) has "
+            "modes on the stability boundary that are not detectable",
+            4: "the Riccati residual is large (ill-conditioned problem)",
+        }[int(self)]
+
+
+class CareResult(NamedTuple):
+    """``X (n, n)`` solution, ``L (n,)`` closed-loop eigenvalues of ``A - B G``, ``G (m, n)`` gain."""
+
+    X: jax.Array
+    L: jax.Array
+    G: jax.Array
+
+
+class DareResult(NamedTuple):
+    """``X (n, n)`` solution, ``L (n,)`` closed-loop eigenvalues of ``A - B G``, ``G (m, n)`` gain."""
+
+    X: jax.Array
+    L: jax.Array
+    G: jax.Array
+
+
+class RiccatiSolution(NamedTuple):
+    """Full result of :func:`solve_care` / :func:`solve_dare`.
+
+    Attributes:
+        X: ``(n, n)`` stabilising solution. L: ``(n,)`` complex closed-loop eigenvalues. G: ``(m, n)`` gain.
+        status: int32 scalar, a :class:`RiccatiStatus` value. num_steps: int32 iterations used.
+        residual: relative residual ``||F(X)||_F / sum_i ||F_i||_F`` (``F_i`` the terms of the Riccati
+            residual ``F``); ``INACCURATE`` when above ``sqrt(eps)``.
+    """
+
+    X: jax.Array
+    L: jax.Array
+    G: jax.Array
+    status: jax.Array
+    num_steps: jax.Array
+    residual: jax.Array
+
+
+def _solve(M, b):
+    """``M^{-1} b`` by LU (differentiable and transposable; lighter to compile than ``jnp.linalg.solve``)."""
+    return jsl.lu_solve(jsl.lu_factor(M), b)
+
+
+def _care_residual(X, A, B, Q, R, S):
+    P = X @ B + S
+    return A.T @ X + X @ A - P @ _solve(R, P.T) + Q
+
+
+def _dare_residual(X, A, B, Q, R, S):
+    P = A.T @ X @ B + S
+    return A.T @ X @ A - X - P @ _solve(B.T @ X @ B + R, P.T) + Q
+
+
+def _residual_scale(discrete, X, A, B, Q, R, S):
+    """Sum of the norms of the residual's terms, so ``||F|| / scale`` is a relative backward error."""
+    nrm = jnp.linalg.norm
+    if discrete:
+        P = A.T @ X @ B + S
+        quad = P @ _solve(B.T @ X @ B + R, P.T)
+        return nrm(A.T @ X @ A) + nrm(X) + nrm(quad) + nrm(Q) + jnp.finfo(X.dtype).tiny
+    P = X @ B + S
+    quad = P @ _solve(R, P.T)
+    return 2.0 * nrm(A.T @ X) + nrm(quad) + nrm(Q) + jnp.finfo(X.dtype).tiny
+
+
+def _care_gain(X, A, B, R, S):
+    return _solve(R, B.T @ X + S.T)
+
+
+def _dare_gain(X, A, B, R, S):
+    return _solve(B.T @ X @ B + R, B.T @ X @ A + S.T)
+
+
+def _reduce_cross_term(A, B, Q, R, S):
+    """``A - B R^{-1} S^T``, ``B R^{-1} B^T``, ``Q - S R^{-1} S^T`` (removes the cross weight)."""
+    Ri = _solve(R, jnp.concatenate([B.T, S.T], axis=1))
+    RiBt, RiSt = Ri[:, : A.shape[0]], Ri[:, A.shape[0] :]
+    return A - B @ RiSt, _sym(B @ RiBt), _sym(Q - S @ RiSt)
+
+
+def _iterate(step, state, tol, max_steps):
+    """The one ``while_loop`` driver: ``step(state) -> (state, err)`` until converged, plus one step.
+
+    Converged: ``err <= tol``, or stagnation at rounding level (``err <= sqrt(eps)`` and no longer halving,
+    typical of ill-conditioned problems). One more step after convergence polishes the quadratically
+    convergent iterate. Stops early on a non-finite ``err``. Returns ``(state, num_steps, converged)``.
+    """
+    dtype = jax.tree_util.tree_leaves(state)[0].dtype
+    small = float(np.sqrt(jnp.finfo(dtype).eps))
+
+    def cond(c):
+        _, err, _, k, polished = c
+        return ~polished & (k < max_steps) & ((k == 0) | jnp.isfinite(err))
+
+    def body(c):
+        st, err, prev, k, _ = c
+        converged = (err <= tol) | ((err <= small) & (err >= 0.5 * prev))
+        st, new_err = step(st)
+        return st, new_err, err, k + 1, converged
+
+    inf = jnp.asarray(jnp.inf, dtype)
+    init = (state, inf, inf, jnp.asarray(0, jnp.int32), jnp.asarray(False))
+    st, _, _, k, converged = lax.while_loop(cond, body, init)
+    return st, k, converged
+
+
+def _rel_change(new, old):
+    tiny = jnp.finfo(new.dtype).tiny
+    return jnp.sum(jnp.abs(new - old)) / jnp.maximum(jnp.sum(jnp.abs(new)), tiny)
+
+
+def _care_sign(A, B, Q, R, S, tol, max_steps):
+    """CARE by the scaled Newton iteration for ``sign(H)``, ``H = [[A, -G], [-Q, -A^T]]``.
+
+    ``sign(H) [I; X] = -[I; X]`` for the stable invariant subspace, so ``X`` solves the overdetermined
+    ``[W12; W22 + I] X = -[W11 + I; W21]`` (least squares).
+    """
+    n = A.shape[0]
+    Ar, Gm, Qr = _reduce_cross_term(A, B, Q, R, S)
+
+    def step(Z):
+        lu = jsl.lu_factor(Z)
+        c = jnp.exp(jnp.mean(jnp.log(jnp.abs(jnp.diag(lu[0])))))  # determinant scaling |det Z|^(1/2n)
+        Zn = 0.5 * (Z / c + c * jsl.lu_solve(lu, jnp.eye(2 * n, dtype=Z.dtype)))
+        return Zn, _rel_change(Zn, Z)
+
+    W, k, ok = _iterate(step, jnp.block([[Ar, -Gm], [-Qr, -Ar.T]]), tol, max_steps)
+    eye = jnp.eye(n, dtype=A.dtype)
+    lhs = jnp.concatenate([W[:n, n:], W[n:, n:] + eye], axis=0)
+    rhs = -jnp.concatenate([W[:n, :n] + eye, W[n:, :n]], axis=0)
+    return _sym(jnp.linalg.lstsq(lhs, rhs)[0]), k, ok
+
+
+def _dare_sda(A, B, Q, R, S, tol, max_steps):
+    """DARE by the structured doubling algorithm (``A_k -> 0``, ``H_k -> X`` quadratically)."""
+    n = A.shape[0]
+    eye = jnp.eye(n, dtype=A.dtype)
+
+    def step(c):
+        Ak, Gk, Hk = c
+        V = jsl.lu_solve(jsl.lu_factor(eye + Gk @ Hk), jnp.concatenate([Ak, Gk], axis=1))
+        V1, V2 = V[:, :n], V[:, n:]
+        Hn = _sym(Hk + Ak.T @ Hk @ V1)
+        return (Ak @ V1, _sym(Gk + Ak @ V2 @ Ak.T), Hn), _rel_change(Hn, Hk)
+
+    (_, _, X), k, ok = _iterate(step, _reduce_cross_term(A, B, Q, R, S), tol, max_steps)
+    return X, k, ok
+
+
+def _newton_step(discrete, X, A, B, Q, R, S):
+    """One Newton (Kleinman / Hewer) step ``X + dX``, ``dX`` from the closed-loop Lyapunov/Stein equation."""
+    if discrete:
+        Acl = A - B @ _dare_gain(X, A, B, R, S)
+        return _sym(X + _stein(Acl.T, Acl, _dare_residual(X, A, B, Q, R, S)))
+    Acl = A - B @ _care_gain(X, A, B, R, S)
+    return _sym(X + _sylvester(Acl.T, Acl, _care_residual(X, A, B, Q, R, S)))
+
+
+@partial(jax.custom_jvp, nondiff_argnums=(0, 1, 2))
+def _riccati(discrete, tol, max_steps, A, B, Q, R, S):
+    solver = _dare_sda if discrete else _care_sign
+    X, k, ok = solver(A, B, Q, R, S, tol, max_steps)
+    return _newton_step(discrete, X, A, B, Q, R, S), k, ok
+
+
+@_riccati.defjvp
+def _riccati_jvp(discrete, tol, max_steps, primals, tangents):
+    X, k, ok = _riccati(discrete, tol, max_steps, *primals)
+    A, B, Q, R, S = primals
+    residual = _dare_residual if discrete else _care_residual
+    # dF: derivative of the residual w.r.t. the data at fixed X (linear in the tangents, transposable).
+    _, dF = jax.jvp(lambda *p: residual(X, *p), primals, tangents)
+    if discrete:
+        Acl = A - B @ _dare_gain(X, A, B, R, S)
+        dX = _stein(Acl.T, Acl, dF)
+    else:
+        Acl = A - B @ _care_gain(X, A, B, R, S)
+        dX = _sylvester(Acl.T, Acl, dF)
+    zero = np.zeros((), dtype=jax.dtypes.float0)
+    return (X, k, ok), (_sym(dX), zero, zero)
+
+
+def _solve_riccati(discrete, A, B, Q, R, S, tol, max_steps):
+    A = _square("A", A)
+    n = A.shape[0]
+    B = _arr(B)
+    if B.ndim == 1:
+        B = B[:, None]
+    if B.ndim != 2 or B.shape[0] != n:
+        raise ValueError(f"B must have shape ({n}, m), got {B.shape}")
+    m = B.shape[1]
+    dtype = _float_dtype(A, B, Q, R, S)
+    A, B = _mat("A", A, (n, n), dtype), _mat("B", B, (n, m), dtype)
+    Q = _mat("Q", Q, (n, n), dtype)
+    R = np.eye(m, dtype=dtype) if R is None else _mat("R", R, (m, m), dtype)
+    S = np.zeros((n, m), dtype) if S is None else _mat("S", S, (n, m), dtype)
+    _check_symmetric("Q", Q)
+    _check_symmetric("R", R, positive=True)
+    eps = float(jnp.finfo(dtype).eps)
+    tol = 100 * n * eps if tol is None else float(tol)
+    return _riccati_solution(bool(discrete), tol, int(max_steps), A, B, Q, R, S)
+
+
+@partial(jax.jit, static_argnums=(0, 1, 2))
+def _riccati_solution(discrete, tol, max_steps, A, B, Q, R, S):
+    eps = float(jnp.finfo(A.dtype).eps)
+    Q, R = _sym(Q), _sym(R)
+    X, k, converged = _riccati(discrete, tol, max_steps, A, B, Q, R, S)
+    G = (_dare_gain if discrete else _care_gain)(X, A, B, R, S)
+    L = jnp.linalg.eigvals(A - B @ G)
+    F = (_dare_residual if discrete else _care_residual)(X, A, B, Q, R, S)
+    res = jnp.linalg.norm(F) / _residual_scale(discrete, X, A, B, Q, R, S)
+    margin = 1e3 * eps * (1.0 + jnp.linalg.norm(A - B @ G))
+    stable = jnp.all(jnp.abs(L) < 1.0 - margin) if discrete else jnp.all(jnp.real(L) < -margin)
+    finite = jnp.all(jnp.isfinite(X)) & jnp.all(jnp.isfinite(G))
+    # A small residual is the success criterion; an unconverged iteration only fails if it is not.
+    status = jnp.select(
+        [~finite, ~stable, res <= float(np.sqrt(eps)), ~converged],
+        [int(RiccatiStatus.NONFINITE), int(RiccatiStatus.NOT_STABILISING)]
+        + [int(RiccatiStatus.SUCCESS), int(RiccatiStatus.MAX_STEPS_REACHED)],
+        int(RiccatiStatus.INACCURATE),
+    ).astype(jnp.int32)
+    return RiccatiSolution(X, L, G, status, k, jax.lax.stop_gradient(res))
+
+
+def solve_care(A, B, Q, R=None, S=None, *, tol=None, max_steps=100) -> RiccatiSolution:
+    """Stabilising solution of ``A^T X + X A - (X B + S) R^{-1} (B^T X + S^T) + Q = 0``, with status.
+
+    Args:
+        A: ``(n, n)``. B: ``(n, m)``. Q: ``(n, n)`` symmetric. R: ``(m, m)`` symmetric positive definite
+            (identity if None). S: ``(n, m)`` cross weight (zero if None).
+        tol: relative step tolerance of the sign iteration (default ``100 n eps``).
+        max_steps: iteration cap (static).
+
+    Returns:
+        :class:`RiccatiSolution` ``(X, L, G, status, num_steps, residual)``; works under jit/vmap/grad.
+    """
+    return _solve_riccati(False, A, B, Q, R, S, tol, max_steps)
+
+
+def solve_dare(A, B, Q, R=None, S=None, *, tol=None, max_steps=100) -> RiccatiSolution:
+    """Stabilising solution of ``A^T X A - X - (A^T X B + S)(B^T X B + R)^{-1}(B^T X A + S^T) + Q = 0``.
+
+    Arguments and result as :func:`solve_care`, with ``G = (B^T X B + R)^{-1}(B^T X A + S^T)``.
+    """
+    return _solve_riccati(True, A, B, Q, R, S, tol, max_steps)
+
+
+def check_riccati(solution: RiccatiSolution) -> RiccatiSolution:
+    """Raise ``ValueError`` if a concrete ``solution`` failed; traced solutions pass through unchecked."""
+    status = solution.status
+    if _concrete(status):
+        bad = np.unique(np.asarray(status)[np.asarray(status) != 0])
+        if bad.size:
+            raise ValueError("Riccati solve failed: " + RiccatiStatus(int(bad[0])).message)
+    return solution
+
+
+def care(A, B, Q, R=None, S=None, *, check=True, tol=None, max_steps=100) -> CareResult:
+    """Continuous algebraic Riccati equation, python-control's ``X, L, G = care(A, B, Q, R, S)``.
+
+    Solves ``A^T X + X A - (X B + S) R^{-1} (B^T X + S^T) + Q = 0`` for the stabilising ``X (n, n)``;
+    ``G = R^{-1} (B^T X + S^T)`` is ``(m, n)`` and ``L (n,)`` are the eigenvalues of ``A - B G``.
+    With ``check=True`` a failed solve on concrete inputs raises ``ValueError``; see the module notes
+    for jit. Differentiable (implicitly) in ``A, B, Q, R, S``.
+
+    Example:
+        >>> import jax.numpy as jnp
+        >>> X, L, G = care(jnp.array([[0.0]]), jnp.array([[1.0]]), jnp.array([[1.0]]))
+        >>> round(float(X[0, 0]), 6)
+        1.0
+    """
+    sol = solve_care(A, B, Q, R, S, tol=tol, max_steps=max_steps)
+    if check:
+        check_riccati(sol)
+    return CareResult(sol.X, sol.L, sol.G)
+
+
+def dare(A, B, Q, R=None, S=None, *, check=True, tol=None, max_steps=100) -> DareResult:
+    """Discrete algebraic Riccati equation, python-control's ``X, L, G = dare(A, B, Q, R, S)``.
+
+    Solves ``A^T X A - X - (A^T X B + S)(B^T X B + R)^{-1}(B^T X A + S^T) + Q = 0``;
+    ``G = (B^T X B + R)^{-1}(B^T X A + S^T)`` and ``L`` the eigenvalues of ``A - B G``. ``check`` as in
+    :func:`care`. ``R`` defaults to the identity.
+    """
+    sol = solve_dare(A, B, Q, R, S, tol=tol, max_steps=max_steps)
+    if check:
+        check_riccati(sol)
+    return DareResult(sol.X, sol.L, sol.G)
