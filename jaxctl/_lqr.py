@@ -4,7 +4,7 @@ Names, signatures and return orders follow python-control (``K, S, E = lqr(A, B,
 ``L, P, E = lqe(A, G, C, QN, RN[, NN])`` and their discrete versions, ``K = place(A, B, p)``). Each
 function also accepts a :class:`jaxctl.StateSpace` as the first argument, like python-control; a discrete
 plant sent to ``lqr``/``lqe`` is routed to ``dlqr``/``dlqe``. Everything is differentiable (the Riccati
-solves implicitly, see :mod:`jaxctl._matrix_equations`) and works under ``jit`` and ``vmap``.
+solves implicitly, see :mod:`jaxctl._riccati`) and works under ``jit`` and ``vmap``.
 """
 
 from __future__ import annotations
@@ -15,8 +15,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._matrix_equations import _arr, _concrete, _float_dtype, _mat, _square, care, dare
+from ._matrix_checks import _arr, _concrete, _float_dtype, _mat, _square
 from ._plant import StateSpace
+from ._riccati import care, dare
 
 __all__ = ["LQEResult", "LQRResult", "ctrb", "dlqe", "dlqr", "lqe", "lqr", "obsv", "place"]
 

@@ -10,7 +10,7 @@ from helpers import TraceCounter, central_difference
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from jaxctl._matrix_equations import (
+from jaxctl import (
     RiccatiStatus,
     care,
     check_riccati,

@@ -1,23 +1,19 @@
-"""Lyapunov, Sylvester and algebraic Riccati equations, differentiable and jit/vmap-safe.
+"""Continuous and discrete algebraic Riccati equations, differentiable and jit/vmap-safe.
 
-Conventions and return orders follow python-control (``control.lyap``, ``dlyap``, ``care``, ``dare``):
+Conventions and return orders follow python-control (``control.care``, ``dare``):
 
-- ``lyap(A, Q)``: ``A X + X A^T + Q = 0``; ``lyap(A, Q, C)``: ``A X + X Q + C = 0``.
-- ``dlyap(A, Q)``: ``A X A^T - X + Q = 0``; ``dlyap(A, Q, C)``: ``A X Q^T - X + C = 0``.
 - ``care``: ``A^T X + X A - (X B + S) R^{-1} (B^T X + S^T) + Q = 0``, ``G = R^{-1} (B^T X + S^T)``.
 - ``dare``: ``A^T X A - X - (A^T X B + S)(B^T X B + R)^{-1}(B^T X A + S^T) + Q = 0``,
   ``G = (B^T X B + R)^{-1} (B^T X A + S^T)``.
 
-Algorithms. Linear matrix equations are solved by Kronecker vectorisation and one LU factorisation
-(``O(n^6)`` flops, meant for ``n <= ~40``; it runs on any backend). The CARE is solved by the matrix sign
-function of the Hamiltonian (Newton iteration with determinant scaling, Byers 1987) followed by a
-least-squares solve for the stable invariant subspace; the DARE by the structured doubling algorithm (Chu,
-Fan & Lin 2005). Both iterate inside one ``lax.while_loop`` and finish with one Newton (Kleinman / Hewer)
-refinement step, which keeps ill-conditioned cases (nearly singular ``R``, tiny ``Q``) accurate.
-Derivatives are implicit (``jax.custom_jvp``; reverse mode works by transposition): the tangent ``dX``
-solves the closed-loop Lyapunov (CARE) or Stein (DARE) equation ``Acl^T dX + dX Acl + dF = 0`` /
-``Acl^T dX Acl - dX + dF = 0`` with ``Acl = A - B G`` and ``dF`` the derivative of the Riccati residual at
-fixed ``X``; the iteration is never unrolled.
+Algorithms. The CARE is solved by the matrix sign function of the Hamiltonian (Newton iteration with
+determinant scaling, Byers 1987) followed by a least-squares solve for the stable invariant subspace; the DARE
+by the structured doubling algorithm (Chu, Fan & Lin 2005). Both iterate inside one ``lax.while_loop`` and
+finish with one Newton (Kleinman / Hewer) refinement step, which keeps ill-conditioned cases (nearly singular
+``R``, tiny ``Q``) accurate. Derivatives are implicit (``jax.custom_jvp``; reverse mode works by
+transposition): the tangent ``dX`` solves the closed-loop Lyapunov (CARE) or Stein (DARE) equation
+``Acl^T dX + dX Acl + dF = 0`` / ``Acl^T dX Acl - dX + dF = 0`` with ``Acl = A - B G`` and ``dF`` the
+derivative of the Riccati residual at fixed ``X``; the iteration is never unrolled.
 
 Failures. ``solve_care``/``solve_dare`` return a :class:`RiccatiSolution` with a ``status``
 (:class:`RiccatiStatus`), iteration count and relative residual; these work inside ``jit``. ``care``/``dare``
@@ -39,6 +35,9 @@ import jax.scipy.linalg as jsl
 import numpy as np
 from jax import lax
 
+from ._lyapunov import _stein, _sylvester
+from ._matrix_checks import _arr, _check_symmetric, _concrete, _float_dtype, _mat, _square, _sym
+
 __all__ = [
     "CareResult",
     "DareResult",
@@ -47,163 +46,11 @@ __all__ = [
     "care",
     "check_riccati",
     "dare",
-    "dlyap",
-    "lyap",
     "solve_care",
     "solve_dare",
 ]
 
 
-# ----------------------------------------------------------------------------------------- validation
-def _concrete(*xs) -> bool:
-    return not any(isinstance(x, jax.core.Tracer) for x in xs if x is not None)
-
-
-def _arr(x):
-    """Concrete inputs become NumPy arrays (validated and reshaped on the host, no tiny XLA compiles)."""
-    return x if isinstance(x, jax.core.Tracer) else np.asarray(x)
-
-
-def _float_dtype(*xs):
-    dts = [_arr(x).dtype for x in xs if x is not None]
-    dts = [d if jnp.issubdtype(d, jnp.inexact) else jnp.result_type(float) for d in dts]
-    return jax.dtypes.canonicalize_dtype(np.result_type(*dts))
-
-
-def _mat(name, M, shape, dtype):
-    """Cast ``M`` to a ``dtype`` matrix of ``shape`` (1-D and 0-D promoted), ValueError otherwise."""
-    M = _arr(M)
-    if M.ndim < 2 and shape[1] == 1 and M.size == shape[0]:
-        M = M.reshape(shape)
-    elif M.ndim == 0 and shape == (1, 1):
-        M = M.reshape(1, 1)
-    if M.shape != tuple(shape):
-        raise ValueError(f"{name} must have shape {tuple(shape)}, got {M.shape}")
-    if _concrete(M) and not np.all(np.isfinite(np.asarray(M))):
-        raise ValueError(f"{name} has non-finite entries")
-    return M.astype(dtype)
-
-
-def _square(name, A):
-    A = _arr(A)
-    if A.ndim == 0:
-        A = A.reshape(1, 1)
-    if A.ndim != 2 or A.shape[0] != A.shape[1]:
-        raise ValueError(f"{name} must be a square matrix, got shape {A.shape}")
-    return A
-
-
-def _check_symmetric(name, M, positive=False):
-    if not _concrete(M):
-        return
-    M = np.asarray(M)
-    scale = max(1.0, float(np.max(np.abs(M))))
-    if np.max(np.abs(M - M.T)) > 1e-8 * scale:
-        raise ValueError(f"{name} must be symmetric")
-    if positive and np.min(np.linalg.eigvalsh(0.5 * (M + M.T))) <= 0:
-        raise ValueError(f"{name} must be symmetric positive definite")
-
-
-def _sym(M):
-    return 0.5 * (M + M.T)
-
-
-# ------------------------------------------------------------------------------ linear matrix equations
-def _sylvester_matrix(A, B):
-    """Row-major Kronecker matrix of ``X -> A X + X B``."""
-    return jnp.kron(A, jnp.eye(B.shape[0], dtype=A.dtype)) + jnp.kron(jnp.eye(A.shape[0], dtype=A.dtype), B.T)
-
-
-def _stein_matrix(A, B):
-    """Row-major Kronecker matrix of ``X -> A X B - X``."""
-    return jnp.kron(A, B.T) - jnp.eye(A.shape[0] * B.shape[0], dtype=A.dtype)
-
-
-def _lu_solve(lu, C):
-    return jsl.lu_solve(lu, -C.reshape(-1)).reshape(C.shape)
-
-
-@jax.custom_jvp
-def _sylvester(A, B, C):
-    """``X`` with ``A X + X B + C = 0``; ``A (n, n)``, ``B (m, m)``, ``C (n, m)``."""
-    return _lu_solve(jsl.lu_factor(_sylvester_matrix(A, B)), C)
-
-
-@_sylvester.defjvp
-def _sylvester_jvp(primals, tangents):
-    (A, B, C), (dA, dB, dC) = primals, tangents
-    lu = jsl.lu_factor(_sylvester_matrix(A, B))
-    X = _lu_solve(lu, C)
-    return X, _lu_solve(lu, dC + dA @ X + X @ dB)
-
-
-@jax.custom_jvp
-def _stein(A, B, C):
-    """``X`` with ``A X B - X + C = 0``; ``A (n, n)``, ``B (m, m)``, ``C (n, m)``."""
-    return _lu_solve(jsl.lu_factor(_stein_matrix(A, B)), C)
-
-
-@_stein.defjvp
-def _stein_jvp(primals, tangents):
-    (A, B, C), (dA, dB, dC) = primals, tangents
-    lu = jsl.lu_factor(_stein_matrix(A, B))
-    X = _lu_solve(lu, C)
-    return X, _lu_solve(lu, dC + dA @ X @ B + A @ X @ dB)
-
-
-_jit_sylvester = jax.jit(_sylvester)
-_jit_stein = jax.jit(_stein)
-
-
-def lyap(A, Q, C=None):
-    """Continuous Lyapunov ``A X + X A^T + Q = 0`` or Sylvester ``A X + X Q + C = 0`` equation.
-
-    Args:
-        A: ``(n, n)``.
-        Q: ``(n, n)`` (symmetric for the Lyapunov equation), or ``(m, m)`` when ``C`` is given.
-        C: optional ``(n, m)``; selects the Sylvester equation.
-
-    Returns:
-        X: ``(n, n)`` or ``(n, m)``. Unique when no two eigenvalues of ``A`` and ``-A^T`` (``-Q``) coincide.
-
-    Example:
-        >>> import jax.numpy as jnp
-        >>> X = lyap(jnp.array([[-1.0]]), jnp.array([[2.0]]))  # -2 X + 2 = 0
-        >>> float(X[0, 0])
-        1.0
-    """
-    A, Q = _square("A", A), _square("Q", Q)
-    dtype = _float_dtype(A, Q, C)
-    A = _mat("A", A, A.shape, dtype)
-    if C is None:
-        Q = _mat("Q", Q, A.shape, dtype)
-        return _jit_sylvester(A, A.T, Q)
-    Q = _mat("Q", Q, Q.shape, dtype)
-    return _jit_sylvester(A, Q, _mat("C", C, (A.shape[0], Q.shape[0]), dtype))
-
-
-def dlyap(A, Q, C=None):
-    """Discrete Lyapunov ``A X A^T - X + Q = 0`` or Sylvester ``A X Q^T - X + C = 0`` equation.
-
-    Args:
-        A: ``(n, n)``.
-        Q: ``(n, n)`` (symmetric for the Lyapunov equation), or ``(m, m)`` when ``C`` is given.
-        C: optional ``(n, m)``; selects the Sylvester (Stein) equation.
-
-    Returns:
-        X: ``(n, n)`` or ``(n, m)``; unique when no product of eigenvalues ``lambda_i(A) lambda_j(Q)`` is 1.
-    """
-    A, Q = _square("A", A), _square("Q", Q)
-    dtype = _float_dtype(A, Q, C)
-    A = _mat("A", A, A.shape, dtype)
-    if C is None:
-        Q = _mat("Q", Q, A.shape, dtype)
-        return _jit_stein(A, A.T, Q)
-    Q = _mat("Q", Q, Q.shape, dtype)
-    return _jit_stein(A, Q.T, _mat("C", C, (A.shape[0], Q.shape[0]), dtype))
-
-
-# ------------------------------------------------------------------------------------------ Riccati
 class RiccatiStatus(enum.IntEnum):
     """Outcome of a Riccati solve (``RiccatiSolution.status``)."""
 
