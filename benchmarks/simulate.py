@@ -2,8 +2,10 @@
 
 Workload: the demo's flexible two-mass drive under LQR (jaxctl.studies.demo), 1,000 samples of 10 ms
 per scenario, each scenario its own smooth random disturbance (sampled and held over each sample, so
-both tools integrate the same inputs) and initial offset. jaxctl runs all scenarios as one compiled
-``sweep`` (RK4, 2 sub-steps); the baseline simulates each scenario's exact-ZOH closed loop with
+both tools integrate the same inputs) and initial offset; each scenario returns its final state and the
+IAE of cart 2's position. jaxctl runs all scenarios as one compiled ``sweep`` of the sampled-data loop
+(continuous plant, RK4 with 2 sub-steps per 10 ms sample, controller sampled every 10 ms); the baseline
+simulates the same sampled-data loop, exactly discretised (ZOH plant, ``u_k = -K x_k``), with
 ``control.forced_response`` in a Python loop (timed on a sample, extrapolated). Both are timed after
 compilation / warm-up; medians of repeats; the same run. ``--json`` prints the figures as JSON.
 
@@ -48,6 +50,7 @@ def main(argv=None) -> int:
     parser.add_argument("--scenarios", type=int, default=10_000)
     parser.add_argument("--baseline-sample", type=int, default=200)
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--chunk", type=int, default=10_000, help="sweep chunk size")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
     import control
@@ -59,24 +62,37 @@ def main(argv=None) -> int:
 
     def run_one(member):
         traj = jaxctl.simulate(plant, ctrl, member["x0"], None, member["d"], demo.DT, demo.STEPS, substeps=2)
-        return traj.x
+        return traj.x_final, jaxctl.metrics.iae(traj.x[:, 2], demo.DT)
 
     batch = {"d": d, "x0": x0}
+
+    def run_jaxctl():
+        return jaxctl.sweep(run_one, batch, chunk_size=args.chunk, progress=False)
+
     compile_start = time.perf_counter()
-    x_jax = jaxctl.sweep(run_one, batch, chunk_size=2500, progress=False)
+    xf_jax, iae_jax = run_jaxctl()
     first_call = time.perf_counter() - compile_start
-    t_jax = median_time(lambda: jaxctl.sweep(run_one, batch, chunk_size=2500, progress=False), args.repeats)
+    t_jax = median_time(run_jaxctl, args.repeats)
 
     A, B, E = (np.asarray(m) for m in (plant.A, plant.B, plant.E))
-    closed = control.c2d(control.ss(A - B @ K, E, np.eye(4), 0), demo.DT, "zoh")
+    sysd = control.c2d(control.ss(A, np.hstack([B, E]), np.eye(4), 0), demo.DT, "zoh")
+    Ad, Bd, Ed = sysd.A, sysd.B[:, :1], sysd.B[:, 1:]
+    closed = control.ss(Ad - Bd @ K, Ed, np.eye(4), 0, demo.DT)
     sample = min(args.baseline_sample, args.scenarios)
+    T = np.arange(demo.STEPS + 1) * demo.DT
 
     def baseline():
-        return [control.forced_response(closed, U=d[i, :, 0], X0=x0[i]).states.T for i in range(sample)]
+        out = []
+        for i in range(sample):
+            u = np.append(d[i, :, 0], 0.0)  # one extra sample so that the final state is returned
+            x = control.forced_response(closed, T, U=u, X0=x0[i]).states.T
+            out.append((x[-1], np.sum(np.abs(x[:-1, 2])) * demo.DT))
+        return out
 
-    x_ref = baseline()
+    ref = baseline()
     t_ref = median_time(baseline, args.repeats) * args.scenarios / sample
-    deviation = max(float(np.max(np.abs(x_jax[i] - x_ref[i]))) for i in range(sample))
+    deviation = max(float(np.max(np.abs(xf_jax[i] - ref[i][0]))) for i in range(sample))
+    iae_rel = max(abs(float(iae_jax[i]) / ref[i][1] - 1.0) for i in range(sample))
     figures = {
         "scenarios": args.scenarios,
         "steps": demo.STEPS,
@@ -85,7 +101,9 @@ def main(argv=None) -> int:
         "python_control_s_extrapolated": t_ref,
         "python_control_sample": sample,
         "speedup": t_ref / t_jax,
-        "max_abs_state_deviation_m": deviation,
+        "max_abs_final_state_deviation": deviation,
+        "max_rel_iae_deviation": iae_rel,
+        "chunk_size": args.chunk,
         "devices": len(jax.devices()),
     }
     if args.json:
@@ -109,8 +127,8 @@ def main(argv=None) -> int:
         )
     )
     print(
-        f"jaxctl first call (with compilation): {first_call:.2f} s; max |x_jaxctl - x_control| "
-        f"over the timed sample: {deviation:.2e} m"
+        f"jaxctl first call (with compilation): {first_call:.2f} s; over the timed sample: max "
+        f"|x_final difference| {deviation:.2e}, max relative IAE difference {iae_rel:.2e}"
     )
     return 0
 

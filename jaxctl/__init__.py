@@ -5,13 +5,16 @@ The spine: a plant (``StateSpace`` or any plant of ``jaxctl.plants``), a :class:
 """
 
 from . import controllers as controllers
+from . import filters as filters
 from . import metrics as metrics
+from . import plants as plants
 from . import signals as signals
 from ._controller import Controller as Controller
 from ._discretize import DiscreteMatrices as DiscreteMatrices
 from ._discretize import c2d as c2d
 from ._discretize import c2d_matrices as c2d_matrices
 from ._integrate import rk4_step as rk4_step
+from ._linearize import linearize as linearize
 from ._lqr import LQEResult as LQEResult
 from ._lqr import LQRResult as LQRResult
 from ._lqr import ctrb as ctrb

@@ -1,0 +1,111 @@
+"""Benchmark: the low-rank (Cadzow) filter on 1,000 noisy trajectories against a NumPy SVD loop.
+
+Workload: 1,000 series of 300 samples (damped sinusoids for rank 2, decaying exponentials for rank 1,
+plus Gaussian noise), AR window 12, exactly 20 iterations (``tol=0``), float64. jaxctl filters the
+whole batch in one call of :func:`jaxctl.filters.hankel_lowrank` (``method="eigh"``: LAPACK
+eigendecomposition of the 12 x 12 Gram matrix each iteration; ``method="subspace"``: warm-started
+orthogonal iteration). The baseline is plain NumPy, one series at a time, ``np.linalg.svd`` of the
+289 x 12 Hankel matrix and anti-diagonal averaging each iteration (timed on a sample, extrapolated).
+Times are medians of repeats after compilation, from the same run; "agreement" is the largest
+absolute difference from the NumPy result over the timed sample.
+
+    python benchmarks/lowrank.py [--series 1000] [--baseline-sample 100] [--repeats 3] [--json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+import jax
+
+jax.config.update("jax_enable_x64", True)
+
+import numpy as np  # noqa: E402
+
+from jaxctl._report import dumps, format_table, median_time  # noqa: E402
+from jaxctl.filters import hankel_lowrank  # noqa: E402
+
+LENGTH, WINDOW, ITERS = 300, 12, 20
+
+
+def trajectories(n: int, rank: int, seed: int = 0) -> np.ndarray:
+    """``(n, LENGTH)`` noisy signals of Hankel rank ``rank`` (1: exponential, 2: damped sinusoid)."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(LENGTH)
+    decay = rng.uniform(0.0, 0.01, (n, 1))
+    if rank == 1:
+        clean = rng.uniform(0.5, 2.0, (n, 1)) * np.exp(-decay * t)
+    else:
+        freq, phase = rng.uniform(0.05, 0.5, (n, 1)), rng.uniform(0, 2 * np.pi, (n, 1))
+        clean = np.exp(-decay * t) * np.cos(freq * t + phase)
+    return clean + 0.2 * rng.standard_normal((n, LENGTH))
+
+
+def cadzow_numpy(x: np.ndarray, window: int, rank: int, iters: int) -> np.ndarray:
+    """Plain NumPy Cadzow on one series ``(L,)``: SVD truncation + anti-diagonal averaging."""
+    L = x.shape[0]
+    K = L - window + 1
+    idx = np.arange(K)[:, None] + np.arange(window)[None, :]
+    counts = np.convolve(np.ones(K), np.ones(window))
+    for _ in range(iters):
+        U, s, Vt = np.linalg.svd(x[idx], full_matrices=False)
+        Hr = (U[:, :rank] * s[:rank]) @ Vt[:rank]
+        out = np.zeros(L)
+        for j in range(window):
+            out[j : j + K] += Hr[:, j]
+        x = out / counts
+    return x
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--series", type=int, default=1000)
+    parser.add_argument("--baseline-sample", type=int, default=100)
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--json", action="store_true")
+    args = parser.parse_args(argv)
+    sample = min(args.baseline_sample, args.series)
+    figures, rows = {"series": args.series, "length": LENGTH, "window": WINDOW, "iterations": ITERS}, []
+    for rank in (1, 2):
+        y = trajectories(args.series, rank)
+
+        def baseline(y=y, rank=rank):
+            return np.stack([cadzow_numpy(y[i], WINDOW, rank, ITERS) for i in range(sample)])
+
+        x_ref = baseline()
+        t_ref = median_time(baseline, args.repeats) * args.series / sample
+        rows.append([f"NumPy SVD loop ({sample} timed)", rank, t_ref, 1e6 * t_ref / args.series, 1.0, 0.0])
+        figures[f"rank{rank}_numpy_s_extrapolated"] = t_ref
+        for method in ("eigh", "subspace"):
+
+            def run(y=y, rank=rank, method=method):
+                out = hankel_lowrank(y, WINDOW, rank, max_iter=ITERS, tol=0.0, method=method)
+                return out.x.block_until_ready()
+
+            start = time.perf_counter()
+            x_jax = np.asarray(run())
+            first = time.perf_counter() - start
+            t = median_time(run, args.repeats)
+            agree = float(np.max(np.abs(x_jax[:sample] - x_ref)))
+            rows.append([f"jaxctl hankel_lowrank {method}", rank, t, 1e6 * t / args.series, t_ref / t, agree])
+            figures[f"rank{rank}_{method}_s"] = t
+            figures[f"rank{rank}_{method}_first_call_s"] = first
+            figures[f"rank{rank}_{method}_speedup"] = t_ref / t
+            figures[f"rank{rank}_{method}_max_abs_diff"] = agree
+    figures["devices"] = len(jax.devices())
+    if args.json:
+        print(dumps(figures))
+        return 0
+    title = (
+        f"Cadzow low-rank filter, {args.series} series x {LENGTH} samples, window {WINDOW}, "
+        f"{ITERS} iterations, float64, median of {args.repeats}"
+    )
+    headers = ["tool", "rank", "total s", "us / series", "speedup", "max |diff| vs NumPy"]
+    print(format_table(headers, rows, title))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,193 @@
+"""Driver of the structured low-rank approximation iterations (Cadzow 1988 and its data-weighted form).
+
+One driver owns the loop for every linear structure (Hankel for the low-rank filter, the spatial AR
+matrix for SARF). A structure supplies two pure, batched functions of the flattened signals
+``z (B, n)``::
+
+    init(z) -> Q             # basis of the dominant subspace(s) of the structured matrix of z
+    step(z, Q) -> (x, Q)     # rank truncation X_r = X Q Q^T, then projection back onto the structure
+
+and the driver iterates, per series ``b`` (Cadzow's alternating projections, with data reinsertion
+``z = x + w (y - x)`` when weights ``w`` are given; ``w = 0`` everywhere is plain Cadzow)::
+
+    x_0 = y,    x_{k+1} = step(x_k + w (y - x_k)),    stop when ||x_{k+1} - x_k|| <= tol ||x_k||.
+
+Each series stops on its own (later iterations leave it unchanged), so a batched call returns what a
+loop over the series would.
+
+Differentiation: the forward pass is a ``lax.while_loop`` (early exit); its JVP, and hence ``grad``,
+replays exactly the iterations each series took in a ``lax.scan`` of ``max_iter`` steps (unrolled
+differentiation of the computation actually performed). Implicit differentiation is not offered: every
+rank-``r`` structured point is a fixed point of plain Cadzow, so the limit depends on the starting
+point, not on a well-posed optimality condition.
+"""
+
+from __future__ import annotations
+
+import enum
+import functools
+from collections.abc import Callable
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+__all__ = ["LowRankResult", "LowRankStatus", "iterate"]
+
+
+class LowRankStatus(enum.IntEnum):
+    """Outcome of a low-rank filter, per series (``LowRankResult.status``, ``int32``)."""
+
+    CONVERGED = 0
+    MAX_ITER = 1
+    NONFINITE = 2
+
+    @property
+    def message(self) -> str:
+        """One-line explanation of the status."""
+        return {
+            0: "converged: the relative change of the last iteration is at most tol",
+            1: "max_iter reached before the relative change fell to tol (the result is still usable)",
+            2: "the result is not finite (non-finite input not covered by mask?)",
+        }[int(self)]
+
+
+class LowRankResult(NamedTuple):
+    """Result of :func:`hankel_lowrank` and :func:`sarf`; unpacks as ``x, iterations, rel_change, status``.
+
+    Attributes:
+        x: filtered signals, same shape and dtype as the input.
+        iterations: ``int32`` iterations taken per series (leading/batch shape).
+        rel_change: ``||x_k - x_{k-1}|| / ||x_{k-1}||`` of the last iteration per series.
+        status: ``int32`` :class:`LowRankStatus` per series.
+    """
+
+    x: jax.Array
+    iterations: jax.Array
+    rel_change: jax.Array
+    status: jax.Array
+
+    @property
+    def converged(self) -> jax.Array:
+        """Boolean per series: ``status == CONVERGED``."""
+        return self.status == LowRankStatus.CONVERGED
+
+    def raise_if_failed(self, allow_max_iter: bool = True) -> LowRankResult:
+        """Raise ``RuntimeError`` (outside ``jit``) if any series is non-finite (or did not converge)."""
+        bad = np.asarray(self.status) == LowRankStatus.NONFINITE
+        if not allow_max_iter:
+            bad |= np.asarray(self.status) == LowRankStatus.MAX_ITER
+        if bad.any():
+            code = LowRankStatus(int(np.asarray(self.status)[bad].flat[0]))
+            raise RuntimeError(f"{int(bad.sum())} series failed: {code.name}: {code.message}")
+        return self
+
+
+class _Loop(NamedTuple):
+    x: jax.Array
+    Q: jax.Array
+    iterations: jax.Array
+    rel_change: jax.Array
+    done: jax.Array
+
+
+def _one_step(step, y, w, x, Q):
+    z = x if isinstance(step, _no_weights) else x + w * (y - x)
+    xn, Qn = step(z, Q)
+    dx = xn - x
+    tiny = jnp.finfo(x.dtype).tiny
+    rel = jnp.sqrt(jnp.sum(dx * dx, -1)) / jnp.maximum(jnp.sqrt(jnp.sum(x * x, -1)), tiny)
+    return xn, Qn, rel
+
+
+def _bcast(active, a):
+    return active.reshape(active.shape + (1,) * (a.ndim - active.ndim))
+
+
+def _while(init, step, max_iter, tol, y, w):
+    B = y.shape[0]
+    start = _Loop(y, init(y), jnp.zeros(B, jnp.int32), jnp.full(B, jnp.inf, y.dtype), jnp.zeros(B, bool))
+
+    def cond(c):
+        return jnp.any(~c.done) & (jnp.max(c.iterations, initial=0) < max_iter)
+
+    def body(c):
+        xn, Qn, rel = _one_step(step, y, w, c.x, c.Q)
+        act = ~c.done
+        done = c.done | (rel <= tol) | ~jnp.isfinite(rel) | (c.iterations + 1 >= max_iter)
+        return _Loop(
+            jnp.where(_bcast(act, xn), xn, c.x),
+            jnp.where(_bcast(act, Qn), Qn, c.Q),
+            c.iterations + act.astype(jnp.int32),
+            jnp.where(act, rel, c.rel_change),
+            done,
+        )
+
+    out = jax.lax.while_loop(cond, body, start)
+    finite = jnp.all(jnp.isfinite(out.x), -1)
+    status = jnp.where(
+        ~finite,
+        jnp.int32(LowRankStatus.NONFINITE),
+        jnp.where(out.rel_change <= tol, jnp.int32(0), jnp.int32(LowRankStatus.MAX_ITER)),
+    )
+    return out.x, out.iterations, out.rel_change, status
+
+
+def _replay(init, step, max_iter, y, w, iterations):
+    """The same iterations as :func:`_while`, as a fixed-length scan (differentiable in reverse)."""
+
+    def body(c, k):
+        x, Q = c
+        xn, Qn, _ = _one_step(step, y, w, x, Q)
+        act = k < iterations
+        return (jnp.where(_bcast(act, xn), xn, x), jnp.where(_bcast(act, Qn), Qn, Q)), None
+
+    steps = jnp.arange(max_iter, dtype=jnp.int32)
+    return jax.lax.scan(body, (y, init(y)), steps)[0][0]
+
+
+@functools.partial(jax.custom_jvp, nondiff_argnums=(0, 1, 2))
+def _solve(init, step, max_iter, tol, y, w):
+    return _while(init, step, max_iter, tol, y, w)
+
+
+@_solve.defjvp
+def _solve_jvp(init, step, max_iter, primals, tangents):
+    tol, y, w = primals
+    out = _while(init, step, max_iter, tol, y, w)
+    iterations = jax.lax.stop_gradient(out[1])
+    replay = lambda y_, w_: _replay(init, step, max_iter, y_, w_, iterations)  # noqa: E731
+    _, dx = jax.jvp(replay, (y, w), tangents[1:])
+    zero_int = np.zeros(out[1].shape, jax.dtypes.float0)
+    return out, (dx, zero_int, jnp.zeros_like(out[2]), zero_int)
+
+
+def iterate(
+    init: Callable[[jax.Array], jax.Array],
+    step: Callable[[jax.Array, jax.Array], tuple[jax.Array, jax.Array]],
+    y: jax.Array,
+    w: jax.Array | None,
+    max_iter: int,
+    tol: jax.Array,
+) -> tuple[jax.Array, jax.Array, jax.Array, jax.Array]:
+    """Run the iteration on ``y (B, n)`` with reinsertion weights ``w (B, n)`` or ``None``.
+
+    ``tol`` may be traced (a scalar of ``y.dtype``). ``init`` and ``step`` are static to the custom
+    derivative (module-level functions or ``functools.partial`` of them).
+
+    Returns:
+        ``(x (B, n), iterations (B,), rel_change (B,), status (B,))``.
+    """
+    if w is None:
+        return _solve(init, _no_weights(step), max_iter, tol, y, jnp.zeros((), y.dtype))
+    return _solve(init, step, max_iter, tol, y, w)
+
+
+class _no_weights(NamedTuple):
+    """Marker so that ``w is None`` stays static inside the custom derivative."""
+
+    step: Callable
+
+    def __call__(self, z, Q):
+        return self.step(z, Q)

@@ -1,0 +1,199 @@
+"""Tests of the Hankel low-rank filter (LRF, chapter 3 eqs 14-19) against a plain NumPy Cadzow."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from helpers import TraceCounter, central_difference
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from jaxctl.filters import LowRankStatus, _hankel, hankel, hankel_average, hankel_lowrank
+
+
+def cadzow_numpy(x, window, rank, iters):
+    """Reference: SVD truncation of the Hankel matrix and anti-diagonal averaging, ``iters`` times."""
+    x = np.asarray(x, float)
+    L = x.shape[0]
+    K = L - window + 1
+    idx = np.arange(K)[:, None] + np.arange(window)[None, :]
+    counts = np.convolve(np.ones(K), np.ones(window))
+    for _ in range(iters):
+        U, s, Vt = np.linalg.svd(x[idx], full_matrices=False)
+        Hr = (U[:, :rank] * s[:rank]) @ Vt[:rank]
+        out = np.zeros(L)
+        for j in range(window):
+            out[j : j + K] += Hr[:, j]
+        x = out / counts
+    return x
+
+
+def damped(L, params):
+    """Sum of damped sinusoids ``a exp(-d t) cos(f t + p)``: Hankel rank 2 per term."""
+    t = np.arange(L)
+    return sum(a * np.exp(-d * t) * np.cos(f * t + p) for a, d, f, p in params)
+
+
+CLEAN = damped(80, [(1.0, 0.01, 0.25, 0.3), (0.6, 0.02, 0.9, 1.0)])  # rank 4
+RNG = np.random.default_rng(0)
+
+
+def snr_db(est, clean):
+    return 10 * np.log10(np.sum(clean**2, -1) / np.sum((est - clean) ** 2, -1))
+
+
+def test_exact_recovery_of_damped_sinusoids():
+    out = hankel_lowrank(CLEAN, 12, 4, max_iter=15, tol=1e-12)
+    np.testing.assert_allclose(out.x, CLEAN, atol=1e-10)
+    assert int(out.status) == LowRankStatus.CONVERGED and bool(out.converged)
+    expo = 2.0 * np.exp(-0.05 * np.arange(50))
+    np.testing.assert_allclose(hankel_lowrank(expo, 12, 1, max_iter=15).x, expo, atol=1e-10)
+
+
+@pytest.mark.parametrize("method", ["eigh", "subspace"])
+@pytest.mark.parametrize("noise", ["gauss", "cauchy"])
+def test_equals_numpy_reference_and_improves_snr(method, noise):
+    draw = RNG.standard_normal if noise == "gauss" else RNG.standard_cauchy
+    y = CLEAN + 0.05 * draw((6, 80))
+    out = hankel_lowrank(y, 12, 4, max_iter=15, tol=0.0, method=method)
+    ref = np.stack([cadzow_numpy(v, 12, 4, 15) for v in y])
+    np.testing.assert_allclose(out.x, ref, rtol=0, atol=1e-10)
+    assert np.all(np.asarray(out.iterations) == 15) and np.all(out.status == LowRankStatus.MAX_ITER)
+    gain = np.median(snr_db(np.asarray(out.x), CLEAN) - snr_db(y, CLEAN))
+    # measured medians over 3 draws: 9.1-10.5 dB (Gaussian), 6.6-9.8 dB (Cauchy)
+    assert gain > 5.0, gain
+
+
+def test_round_trip_and_hankel_structure():
+    x = RNG.standard_normal((3, 20))
+    H = hankel(x, 6)
+    assert H.shape == (3, 15, 6)
+    np.testing.assert_array_equal(H[1, 4, 2], x[1, 6])
+    np.testing.assert_allclose(hankel_average(H), x, atol=1e-15)
+    G = _hankel._gram(jnp.asarray(x), 6)
+    np.testing.assert_allclose(G, np.swapaxes(H, -1, -2) @ H, atol=1e-12)
+
+
+@settings(max_examples=10, deadline=None)
+@given(L=st.integers(2, 40), frac=st.floats(0.0, 1.0))
+def test_round_trip_property(L, frac):
+    m = max(1, int(round(frac * L)))
+    x = np.random.default_rng(L).standard_normal(L)
+    np.testing.assert_allclose(hankel_average(hankel(x, m)), x, atol=1e-13)
+
+
+def test_missing_samples_are_filled_by_the_model():
+    y = CLEAN.copy()
+    mask = np.ones(80, bool)
+    mask[[5, 17, 18, 19, 40, 63, 64]] = False
+    y[~mask] = np.nan
+    out = hankel_lowrank(y, 12, 4, mask=mask, max_iter=400, tol=1e-12)
+    assert np.isfinite(out.x).all()
+    np.testing.assert_allclose(out.x, CLEAN, atol=1e-6)
+    # linear interpolation alone is far worse
+    assert np.abs(np.interp(np.arange(80), np.flatnonzero(mask), CLEAN[mask]) - CLEAN).max() > 1e-2
+
+
+def test_weights_one_is_a_single_ssa_pass():
+    y = CLEAN + 0.1 * RNG.standard_normal(80)
+    out = hankel_lowrank(y, 12, 4, weights=np.ones(80), max_iter=15, tol=1e-12)
+    np.testing.assert_allclose(out.x, cadzow_numpy(y, 12, 4, 1), atol=1e-10)
+    assert int(out.iterations) == 2  # the second pass changes nothing
+
+
+def test_batch_vmap_jit_eager_agree():
+    y = CLEAN + 0.1 * RNG.standard_normal((2, 2, 80))
+    f = lambda v: hankel_lowrank(v, 12, 4, max_iter=15, tol=1e-8)  # noqa: E731
+    batched = f(y)
+    assert batched.x.shape == y.shape and batched.iterations.shape == (2, 2)
+    single = [[f(y[i, j]) for j in range(2)] for i in range(2)]
+    loop = np.array([[np.asarray(o.x) for o in row] for row in single])
+    np.testing.assert_allclose(batched.x, loop, atol=1e-12)
+    np.testing.assert_array_equal(batched.iterations, [[int(o.iterations) for o in r] for r in single])
+    np.testing.assert_allclose(jax.vmap(jax.vmap(f))(y).x, loop, atol=1e-12)
+    np.testing.assert_allclose(jax.jit(f)(y[0, 0]).x, loop[0, 0], atol=1e-12)
+
+
+def test_grad_matches_central_differences():
+    y = damped(16, [(1.0, 0.05, 0.5, 0.2)]) + 0.1 * RNG.standard_normal(16)
+    c = RNG.standard_normal(16)
+
+    @jax.jit
+    def loss(v):
+        return jnp.sum(c * hankel_lowrank(v, 5, 2, max_iter=4, tol=0.0).x)
+
+    g = jax.grad(loss)(jnp.asarray(y))
+    np.testing.assert_allclose(g, central_difference(loss, y), rtol=1e-5, atol=1e-7)
+    # forward mode agrees with reverse mode
+    e = np.zeros(16)
+    e[3] = 1.0
+    np.testing.assert_allclose(jax.jvp(loss, (y,), (e,))[1], g[3], rtol=1e-10)
+
+
+def test_grad_is_finite_for_repeated_singular_values():
+    # noiseless rank-2 input: the discarded Gram eigenvalues are all zero (repeated)
+    y = jnp.asarray(damped(30, [(1.0, 0.02, 0.4, 0.0)]))
+
+    def loss(v, w):
+        return jnp.sum(hankel_lowrank(v, 8, 2, weights=w, max_iter=3, method="subspace").x ** 2)
+
+    gy, gw = jax.grad(loss, argnums=(0, 1))(y, jnp.full(30, 0.5))
+    assert np.isfinite(np.asarray(gy)).all() and np.isfinite(np.asarray(gw)).all()
+    assert np.abs(np.asarray(gy)).max() > 0
+
+
+def test_second_call_compiles_nothing():
+    y = CLEAN + 0.1 * RNG.standard_normal(80)
+    hankel_lowrank(y, 12, 4, max_iter=15, tol=0.0)
+    before = _hankel._filter._cache_size()
+    hankel_lowrank(y + 1.0, 12, 4, max_iter=15, tol=0.0)
+    assert _hankel._filter._cache_size() == before
+    counter = TraceCounter(lambda v: hankel_lowrank(v, 12, 4, max_iter=15, tol=0.0).x)
+    jf = jax.jit(counter)
+    jf(y)
+    jf(2 * y)
+    assert counter.count == 1
+
+
+def test_float32():
+    y = (CLEAN + 0.05 * RNG.standard_normal(80)).astype(np.float32)
+    out = hankel_lowrank(y, 12, 4, max_iter=15, tol=0.0, method="subspace")
+    assert out.x.dtype == jnp.float32 and out.rel_change.dtype == jnp.float32
+    np.testing.assert_allclose(out.x, cadzow_numpy(y, 12, 4, 15), atol=2e-4)
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"window": 0}, "window"),
+        ({"window": 81}, "window"),
+        ({"rank": 0}, "rank"),
+        ({"rank": 13}, "rank"),
+        ({"window": 75, "rank": 7}, "rank"),
+        ({"max_iter": 0}, "max_iter"),
+        ({"tol": -1.0}, "tol"),
+        ({"mask": np.ones(79, bool)}, "mask"),
+        ({"mask": np.ones(80)}, "boolean"),
+        ({"weights": np.ones((2, 80))}, "weights"),
+        ({"weights": np.full(80, 2.0)}, r"\[0, 1\]"),
+        ({"method": "svd"}, "method"),
+    ],
+)
+def test_bad_inputs_raise(kwargs, match):
+    args = {"window": 12, "rank": 2, **kwargs}
+    with pytest.raises(ValueError, match=match):
+        hankel_lowrank(CLEAN, **args)
+
+
+def test_nonfinite_input_must_be_masked():
+    y = CLEAN.copy()
+    y[7] = np.nan
+    with pytest.raises(ValueError, match="non-finite"):
+        hankel_lowrank(y, 12, 2)
+    mask = np.isfinite(y)
+    mask[30] = False  # covering more than the NaN is fine
+    assert np.isfinite(hankel_lowrank(y, 12, 4, mask=mask).x).all()
+    with pytest.raises(ValueError, match="no observed"):
+        hankel_lowrank(np.stack([CLEAN, CLEAN]), 12, 2, mask=np.stack([mask, np.zeros(80, bool)]))
+    with pytest.raises(ValueError, match="real"):
+        hankel_lowrank(CLEAN + 0j, 12, 2)
