@@ -55,6 +55,7 @@ from ._transfer import tf as tf
 from ._transfer import tf2ss as tf2ss
 from .controllers import cascade as cascade
 from .controllers import lqg as lqg
+from .controllers import mrac as mrac
 from .controllers import pid as pid
 from .controllers import state_feedback as state_feedback
 

@@ -37,7 +37,8 @@ def format_table(headers: Sequence[str], rows: Sequence[Sequence[Any]], title: s
     out = [title] if title else []
     out.append("  ".join(h.ljust(w) for h, w in zip(headers, widths)))
     out.append(line)
-    out += ["  ".join(c.rjust(w) for c, w in zip(r, widths)) for r in cells]
+    text = [isinstance(v, str) for v in rows[0]] if rows else []  # text left, numbers right
+    out += ["  ".join(c.ljust(w) if t else c.rjust(w) for c, w, t in zip(r, widths, text)) for r in cells]
     return "\n".join(out)
 
 

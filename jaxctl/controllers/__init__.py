@@ -8,6 +8,12 @@ from ._kalman import kalman_init as kalman_init
 from ._kalman import kalman_predict as kalman_predict
 from ._kalman import kalman_update as kalman_update
 from ._kalman import lqg as lqg
+from ._mrac import MRACParams as MRACParams
+from ._mrac import MRACState as MRACState
+from ._mrac import MRACVariables as MRACVariables
+from ._mrac import mrac as mrac
+from ._mrac import mrac_params as mrac_params
+from ._mrac import mrac_rates as mrac_rates
 from ._pid import CascadeState as CascadeState
 from ._pid import PIDState as PIDState
 from ._pid import cascade as cascade
@@ -20,6 +26,9 @@ __all__ = [
     "KalmanFilterResult",
     "KalmanState",
     "LQGState",
+    "MRACParams",
+    "MRACState",
+    "MRACVariables",
     "PIDState",
     "StateFeedbackState",
     "cascade",
@@ -28,6 +37,9 @@ __all__ = [
     "kalman_predict",
     "kalman_update",
     "lqg",
+    "mrac",
+    "mrac_params",
+    "mrac_rates",
     "pid",
     "state_feedback",
 ]

@@ -4,4 +4,9 @@
 module is imported only when the study runs.
 """
 
-STUDIES: dict[str, tuple[str, str]] = {}
+STUDIES: dict[str, tuple[str, str]] = {
+    "mrmrac": (
+        "MR-MRAC vs MRAC/R-MRAC on the plasma spray process (seed 000 ch. 1, Figs. 4-6)",
+        "jaxctl.studies.mrmrac:run",
+    ),
+}

@@ -1,0 +1,440 @@
+"""Case study A: MRAC, R-MRAC and MR-MRAC for the atmospheric plasma spray process (seed 000, ch. 1).
+
+Plant: :class:`jaxctl.plants.PlasmaSpray` with its documented defaults (the text publishes no ``A``,
+``B`` or operating point; ``A = diag(-0.4, -0.25)`` per ms, ``B = -A G``), time in **ms**, sampled at
+``DT = 0.01`` ms; inputs limited to ``PLASMA_U_MIN/MAX``. Controller: :func:`jaxctl.controllers.mrac`
+with the reference model of eq. (30) (``A_m = -0.5 I``, ``B_m``), ``P~ = I`` (eq. 7 with ``Q = I``),
+``sgn(l) = 1``, ``K0 = 0`` and ``L0`` of eq. (31), ``r = (v_des, T_des, 0)``.
+
+Choices where the text is silent (all parameters of :func:`run` or module constants):
+
+- Start: the plant rests at the steady state of the initial feed-forward ``u = L0 r`` (``y0 = (90.8,
+  2750)``), the reference model starts at ``y0`` (eq. 30), targets ``v_des = 100`` m/s, ``T_des = 2700`` K.
+- Disturbances act through ``d = -A dy`` where ``dy`` is the steady output shift they would cause in
+  open loop: injection velocity ``dy = INJECTION_SENSITIVITY * dv_inj`` (per cm/s), arc voltage ``dy =
+  ARC_SENSITIVITY * dV`` (per V). Fig. 4's disturbance is a +100 cm/s injection-velocity step at
+  ``t_dist`` (open-loop shift ``(-3 m/s, -50 K)``).
+- Metrics: "high-frequency energy" is ``metrics.high_frequency_energy`` of the inputs scaled to their
+  ranges, above ``HF_CUTOFF = 2`` rad/ms (4x the reference-model bandwidth), on the even extension of the
+  signal (so that the jump between its first and last samples leaks no spurious high frequencies);
+  steady-state error is ``metrics.steady_state_error`` of ``y - y_des`` over the last 10 % of the run;
+  rejection time is the time after ``t_dist`` after which ``|y - y_des|`` stays inside ``BAND`` (10 % of
+  the open-loop shift of the Fig. 4 step).
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .. import metrics, signals
+from .._report import format_table
+from .._simulate import simulate
+from ..controllers._mrac import mrac
+from ..plants import PLASMA_U_MAX, PLASMA_U_MIN, PlasmaSpray
+
+DT = 0.01  # ms
+A_M = np.array([[-0.5, 0.0], [0.0, -0.5]])  # eq. (30)
+B_M = np.array([[0.5, 0.0, 0.5], [0.0, 0.5, 0.5]])  # eq. (30)
+L0 = np.array([[0.0004, 0.0123, 0.0], [0.0001, 0.0031, 0.0], [0.0045, 0.1430, 0.0]])  # eq. (31)
+LAMBDA_41 = np.array([1e-8, 1e-10, 1e-9])  # eq. (32), times gamma
+LAMBDA_42 = np.array([2e-8, 2e-10, 5e-9])  # eq. (33)
+R_DES = np.array([100.0, 2700.0, 0.0])  # (v_des m/s, T_des K, 0)
+INJECTION_SENSITIVITY = np.array([-0.03, -0.5])  # open-loop (dv m/s, dT K) per cm/s of injection velocity
+ARC_SENSITIVITY = np.array([0.4, 8.0])  # open-loop (dv m/s, dT K) per V of arc voltage
+INJECTION_STEP = 100.0  # cm/s (Fig. 4, 5)
+BAND = 0.1 * np.abs(INJECTION_SENSITIVITY * INJECTION_STEP)  # (0.3 m/s, 5 K)
+HF_CUTOFF = 2.0  # rad/ms
+
+FIG4 = (
+    [("MRAC", 1.0, 0.0, 0.0), ("MRAC", 5.0, 0.0, 0.0), ("MRAC", 20.0, 0.0, 0.0)]
+    + [("R-MRAC", 20.0, s, 0.0) for s in (1e4, 1e6, 1e8)]
+    + [("MR-MRAC", 20.0, 1e8, lam) for lam in (1e-4, 1e-2, 1.0)]
+)
+
+
+def plant_and_start(plant: PlasmaSpray | None = None):
+    """The plant and its start ``y0 (2,)``: the steady state under ``u = L0 r`` (see module doc)."""
+    plant = PlasmaSpray() if plant is None else plant
+    y0, _ = plant.equilibrium(jnp.asarray(L0 @ R_DES))
+    return plant, y0
+
+
+def disturbance(plant, injection=None, arc=None):
+    """``d(t) (2,)`` (per ms) from injection-velocity ``dv_inj(t)`` (cm/s) and arc-voltage ``dV(t)`` (V)
+    signals (``None``: absent), through ``d = -A dy`` with the module's sensitivities."""
+    A = plant.A
+    s_inj, s_arc = jnp.asarray(INJECTION_SENSITIVITY), jnp.asarray(ARC_SENSITIVITY)
+
+    def d(t):
+        dy = jnp.zeros(2)
+        if injection is not None:
+            dy = dy + s_inj * injection(t)[0]
+        if arc is not None:
+            dy = dy + s_arc * arc(t)[0]
+        return -A @ dy
+
+    return d
+
+
+def closed_loop(plant, y0, Lambda, sigma, lam, reference, dist, steps: int):
+    """One closed loop (traceable in ``Lambda (3,)``, ``sigma``, ``lam``); returns the Trajectory."""
+    ctrl = mrac(A_M, B_M, Lambda, DT, sigma=sigma, lam=lam, L0=L0)
+    return simulate(plant, ctrl, y0, reference, dist, DT, steps, u_min=PLASMA_U_MIN, u_max=PLASMA_U_MAX)
+
+
+def hf_energy(u: jax.Array) -> jax.Array:
+    """Oscillation index: energy above ``HF_CUTOFF`` of the range-scaled inputs ``u (T, 3)``, summed."""
+    lo, hi = np.asarray(PLASMA_U_MIN), np.asarray(PLASMA_U_MAX)
+    z = (u - lo) / (hi - lo)
+    z = jnp.concatenate([z, z[::-1]], axis=0)  # even extension: periodic without a jump
+    return jnp.sum(metrics.high_frequency_energy(z, DT, HF_CUTOFF)) / 2
+
+
+def _osc_energy(x: jax.Array) -> jax.Array:
+    """Energy (K^2 ms) of ``x (T,)`` above the reference-model bandwidth 0.5 rad/ms (even extension)."""
+    z = jnp.concatenate([x, x[::-1]])
+    return metrics.high_frequency_energy(z, DT, 0.5) / 2
+
+
+def rejection_time(err: jax.Array, t_dist: float) -> jax.Array:
+    """Time after ``t_dist`` from which ``|err| <= BAND`` holds to the end (``inf``: never)."""
+    k0 = int(round(t_dist / DT))
+    outside = jnp.any(jnp.abs(err[k0:]) > jnp.asarray(BAND), axis=1)
+    n = outside.shape[0]
+    last = n - 1 - jnp.argmax(outside[::-1])
+    return jnp.where(
+        outside[-1], jnp.inf, jnp.where(jnp.any(outside), (last + 1).astype(err.dtype) * DT, 0.0)
+    )
+
+
+def _fig4_fn(horizon_ms: float, t_dist_ms: float):
+    plant, y0 = plant_and_start()
+    steps = int(round(horizon_ms / DT))
+    ref = signals.constant(R_DES)
+    dist = disturbance(plant, injection=signals.step(t_dist_ms, INJECTION_STEP))
+    d_eff_max = _d_eff_max(plant, dist, steps)
+
+    def one(gamma, sigma, lam):
+        traj = closed_loop(plant, y0, gamma * jnp.asarray(LAMBDA_41), sigma, lam, ref, dist, steps)
+        cs = traj.controller_state
+        err = traj.y - jnp.asarray(R_DES[:2])
+        k0 = int(round(t_dist_ms / DT))
+        return {
+            "y": traj.y[::10],
+            "u": cs.u[::10],
+            "hf_energy": hf_energy(cs.u),
+            "sse_before": jnp.mean(jnp.abs(err[int(0.8 * k0) : k0]), axis=0),
+            "sse": metrics.steady_state_error(err, 0.1),
+            "settle_ms": rejection_time(err[:k0], 0.0),
+            "reject_ms": rejection_time(err, t_dist_ms),
+            "u_cmd_min": jnp.min(cs.u, axis=0),
+            "u_cmd_max": jnp.max(cs.u, axis=0),
+            "e_late_max": jnp.max(jnp.linalg.norm(cs.e[k0 // 2 :], axis=1)),
+        }
+
+    return jax.jit(jax.vmap(one)), d_eff_max
+
+
+def _d_eff_max(plant, dist, steps):
+    """``max_t ||d(t) + c||_2``: the disturbance of eq. (1) in absolute coordinates, where the plant's
+    constant ``c = -A ybar - B ubar`` is part of it; and ``max_t ||d(t)||`` alone."""
+    c = -plant.A @ plant.y_nominal - plant.B @ plant.u_nominal
+    d = jax.vmap(dist)(jnp.arange(steps, dtype=float) * DT)
+    return float(jnp.max(jnp.linalg.norm(d + c, axis=1))), float(jnp.max(jnp.linalg.norm(d, axis=1)))
+
+
+def _sec42_fn(horizon_ms: float):
+    """Fig. 5 (set-point steps + injection step, MRAC vs MR-MRAC) and Fig. 6 (combined disturbances)."""
+    plant, y0 = plant_and_start()
+    steps = int(round(horizon_ms / DT))
+    t1, t2 = 0.3 * horizon_ms, 0.6 * horizon_ms
+    cases = {  # (set-point change at t1 (dv, dT), injection step at t2)
+        "a: v up, T down": (np.array([5.0, -50.0]), INJECTION_STEP),
+        "b: v down, T up": (np.array([-5.0, 50.0]), INJECTION_STEP),
+    }
+    lam42 = jnp.asarray(LAMBDA_42)
+
+    def fig5(dr, sigma, lam):
+        ref = signals.constant(R_DES) + signals.step(t1, jnp.concatenate([dr, jnp.zeros(1)]))
+        dist = disturbance(plant, injection=signals.step(t2, INJECTION_STEP))
+        traj = closed_loop(plant, y0, lam42, sigma, lam, ref, dist, steps)
+        cs = traj.controller_state
+        k1 = int(round(t1 / DT))
+        return {
+            "y": traj.y[::10],
+            "y_m": cs.y_m[::10],
+            "u": cs.u[::10],
+            "max_abs_e": jnp.max(jnp.abs(cs.e[k1:]), axis=0),
+            "iae_e": metrics.iae(cs.e[k1:], DT),
+            "t_osc": _osc_energy(traj.y[k1:, 1]),
+            "hf_energy": hf_energy(cs.u),
+            "u_cmd_min": jnp.min(cs.u, axis=0),
+            "u_cmd_max": jnp.max(cs.u, axis=0),
+        }
+
+    inj = signals.SumOfSines(  # base 1100 cm/s + five sines near 0.5 rad/ms (the offset is the change)
+        jnp.array([[30.0], [20.0], [25.0], [15.0], [10.0]]),
+        jnp.array([[0.42], [0.47], [0.5], [0.55], [0.61]]),
+        jnp.array([[0.0], [1.0], [2.0], [3.0], [4.0]]),
+        jnp.zeros(1),
+        jnp.asarray(t1),
+    )
+    arc = signals.step(t2, -2.0) + signals.sine(0.5, 0.3, t0=t2)
+
+    def fig6(sigma, lam):
+        dist = disturbance(plant, injection=inj, arc=arc)
+        traj = closed_loop(plant, y0, lam42, sigma, lam, signals.constant(R_DES), dist, steps)
+        err = traj.y - jnp.asarray(R_DES[:2])
+        k1 = int(round(t1 / DT))
+        dy_open = jax.vmap(lambda t: -jnp.linalg.solve(plant.A, dist(t)))(traj.t)  # quasi-static open loop
+        return {
+            "y": traj.y[::10],
+            "u": traj.controller_state.u[::10],
+            "dy_open": dy_open[::10],
+            "max_abs_err": jnp.max(jnp.abs(err[k1 + int(10 / DT) :]), axis=0),
+            "max_abs_open": jnp.max(jnp.abs(dy_open[k1:]), axis=0),
+            "u_cmd_min": jnp.min(traj.controller_state.u, axis=0),
+            "u_cmd_max": jnp.max(traj.controller_state.u, axis=0),
+        }
+
+    return cases, jax.jit(jax.vmap(fig5)), jax.jit(fig6), (t1, t2)
+
+
+def run(
+    out: str | Path | None = "jaxctl-out",
+    progress: bool = True,
+    *,
+    horizon_ms: float = 100.0,
+    t_dist_ms: float = 50.0,
+    sec42_horizon_ms: float | None = 150.0,
+) -> dict[str, Any]:
+    """Reproduce Fig. 4 (and Figs. 5, 6 unless ``sec42_horizon_ms`` is None) as numbers and plots.
+
+    Args:
+        out: folder for ``mrmrac_fig4.png`` (and ``mrmrac_fig5.png``, ``mrmrac_fig6.png``); ``None``: none.
+        progress: print a line per stage on stderr.
+        horizon_ms: Fig. 4 run length (ms); ``t_dist_ms``: time of its injection-velocity step.
+        sec42_horizon_ms: Section 4.2 run length (ms), or ``None`` to skip it.
+
+    Returns:
+        Figures: ``"fig4"`` (one row per configuration), ``"claims"`` (claim, measured, holds),
+        ``"eq15"``, ``"sec42"``, ``"table"`` (text) and plot paths.
+    """
+    import sys
+
+    def say(msg):
+        if progress:
+            print(f"[mrmrac] {msg}", file=sys.stderr)
+
+    start = time.perf_counter()
+    fn, (d_eff_max, d_only_max) = _fig4_fn(horizon_ms, t_dist_ms)
+    g, s, lam = (jnp.asarray([c[i + 1] for c in FIG4]) for i in range(3))
+    res = jax.tree.map(np.asarray, fn(g, s, lam))
+    say(f"Fig. 4: {len(FIG4)} closed loops of {horizon_ms:g} ms in {time.perf_counter() - start:.1f} s")
+    rows = []
+    for i, (name, gamma, sigma, lm) in enumerate(FIG4):
+        rows.append(
+            {
+                "scheme": name,
+                "gamma": gamma,
+                "sigma": sigma,
+                "lambda": lm,
+                "hf_energy": float(res["hf_energy"][i]),
+                "sse_v": float(res["sse"][i][0]),
+                "sse_T": float(res["sse"][i][1]),
+                "sse_before_v": float(res["sse_before"][i][0]),
+                "sse_before_T": float(res["sse_before"][i][1]),
+                "settle_ms": float(res["settle_ms"][i]),
+                "reject_ms": float(res["reject_ms"][i]),
+                "u_cmd_min": res["u_cmd_min"][i].tolist(),
+                "u_cmd_max": res["u_cmd_max"][i].tolist(),
+                "e_late_max": float(res["e_late_max"][i]),
+            }
+        )
+    figures: dict[str, Any] = {"dt_ms": DT, "horizon_ms": horizon_ms, "t_dist_ms": t_dist_ms, "fig4": rows}
+    lo, hi = np.asarray(PLASMA_U_MIN), np.asarray(PLASMA_U_MAX)
+    inside = all(
+        np.all(np.asarray(r["u_cmd_min"]) >= lo) and np.all(np.asarray(r["u_cmd_max"]) <= hi) for r in rows
+    )
+    hf = [r["hf_energy"] for r in rows]
+    sse = [max(r["sse_v"] / BAND[0], r["sse_T"] / BAND[1]) for r in rows]  # in units of BAND
+    mr = rows[8]
+    bound = 2 * d_eff_max  # eq. (15) with P~ = Q = I
+    e_max = max(r["e_late_max"] for r in rows)
+    claims = [
+        ("MRAC: HF input energy grows with gamma (1 < 5 < 20)", f"{hf[0]:.3g} < {hf[1]:.3g} < {hf[2]:.3g}",
+         hf[0] < hf[1] < hf[2]),
+        ("MRAC: gamma = 20 oscillates at high frequency (HF >= 10x gamma = 5)", f"ratio {hf[2] / hf[1]:.3g}",
+         hf[2] >= 10 * hf[1]),
+        ("MRAC: gamma = 20 becomes unstable",
+         f"bounded: max ||e|| {rows[2]['e_late_max']:.3g} after t_dist/2, SSE {sse[2]:.3g} x BAND",
+         not (np.isfinite(rows[2]["e_late_max"]) and sse[2] < 1.0)),
+        ("MRAC: small gamma slow (settle gamma=1 > gamma=5)",
+         f"{rows[0]['settle_ms']:.3g} vs {rows[1]['settle_ms']:.3g} ms",
+         rows[0]["settle_ms"] > rows[1]["settle_ms"]),
+        ("R-MRAC: steady-state error grows with sigma (1e4 < 1e6 < 1e8)",
+         f"{sse[3]:.3g} < {sse[4]:.3g} < {sse[5]:.3g} (x BAND)", sse[3] < sse[4] < sse[5]),
+        ("R-MRAC: HF energy falls as sigma grows (1e4 > 1e8)", f"{hf[3]:.3g} > {hf[5]:.3g}", hf[3] > hf[5]),
+        ("MR-MRAC lambda=1: less HF energy than MRAC gamma=20", f"{hf[8]:.3g} vs {hf[2]:.3g}", hf[8] < hf[2]),
+        ("MR-MRAC lambda=1: no steady-state error (< BAND)",
+         f"{sse[8]:.3g} x BAND (R-MRAC 1e8: {sse[5]:.3g})", sse[8] < 1.0),
+        ("MR-MRAC lambda=1: rejects the step within 20 ms",
+         f"{mr['reject_ms']:.3g} ms (MRAC gamma=20: {rows[2]['reject_ms']:.3g})", mr["reject_ms"] <= 20.0),
+        ("all 9 runs: commanded inputs inside the limits", "yes" if inside else "no", inside),
+        ("eq. 15: ||e|| < 2 lmax(P) d_max / lmin(Q) after the transient",
+         f"{e_max:.3g} < {bound:.4g} (d incl. plant offset)", e_max < bound),
+    ]  # fmt: skip
+    figures["claims"] = [{"claim": c, "measured": m, "holds": bool(h)} for c, m, h in claims]
+    figures["eq15"] = {
+        "bound": bound,
+        "d_max_including_plant_offset": d_eff_max,
+        "d_max_disturbance_only": d_only_max,
+        "bound_disturbance_only": 2 * d_only_max,
+        "max_error_norm_after_half_t_dist": e_max,
+    }
+    traces = {"fig4": res}
+    if sec42_horizon_ms is not None:
+        t0 = time.perf_counter()
+        cases, f5, f6, (t1, t2) = _sec42_fn(sec42_horizon_ms)
+        drs = jnp.asarray(np.repeat(np.stack([c[0] for c in cases.values()]), 2, axis=0))
+        sig = jnp.asarray([0.0, 1e8] * len(cases))
+        lms = jnp.asarray([0.0, 1.0] * len(cases))
+        r5 = jax.tree.map(np.asarray, f5(drs, sig, lms))
+        r6 = jax.tree.map(np.asarray, f6(jnp.asarray(1e8), jnp.asarray(1.0)))
+        say(f"Sec. 4.2: 5 closed loops of {sec42_horizon_ms:g} ms in {time.perf_counter() - t0:.1f} s")
+        traces.update(fig5=r5, fig6=r6, sec42_times=(t1, t2), cases=list(cases))
+        fig5_rows = []
+        for i, case in enumerate(np.repeat(list(cases), 2)):
+            fig5_rows.append({
+                "case": str(case), "scheme": "MRAC" if i % 2 == 0 else "MR-MRAC",
+                "max_abs_e_v": float(r5["max_abs_e"][i][0]), "max_abs_e_T": float(r5["max_abs_e"][i][1]),
+                "iae_e_T": float(r5["iae_e"][i][1]), "hf_energy": float(r5["hf_energy"][i]),
+                "T_osc_energy": float(r5["t_osc"][i]),
+            })  # fmt: skip
+        figures["sec42"] = {
+            "fig5": fig5_rows,
+            "fig6": {
+                "max_abs_err": r6["max_abs_err"].tolist(),
+                "max_abs_open_loop_shift": r6["max_abs_open"].tolist(),
+                "u_cmd_min": r6["u_cmd_min"].tolist(),
+                "u_cmd_max": r6["u_cmd_max"].tolist(),
+            },
+        }
+        damp = all(fig5_rows[2 * i + 1]["T_osc_energy"] < 0.5 * fig5_rows[2 * i]["T_osc_energy"]
+                   for i in range(len(cases)))  # fmt: skip
+        osc = [r["T_osc_energy"] for r in fig5_rows]
+        att = float(np.max(r6["max_abs_err"] / r6["max_abs_open"]))
+        in6 = bool(np.all(r6["u_cmd_min"] >= lo) and np.all(r6["u_cmd_max"] <= hi))
+        figures["claims"] += [
+            {"claim": "Fig. 5: MR-MRAC halves the T oscillation energy (>0.5 rad/ms) of MRAC, both cases",
+             "measured": ", ".join(f"{osc[2 * i]:.3g} -> {osc[2 * i + 1]:.3g}" for i in range(len(cases)))
+             + " K^2 ms", "holds": damp},
+            {"claim": "Fig. 6: MR-MRAC attenuates combined disturbances (max error < open-loop shift)",
+             "measured": f"worst channel ratio {att:.3g}", "holds": att < 1.0},
+            {"claim": "Fig. 6: commanded inputs inside the limits", "measured": "yes" if in6 else "no",
+             "holds": in6},
+        ]  # fmt: skip
+    figures["seconds"] = time.perf_counter() - start
+    figures["table"] = table(figures)
+    if out is not None:
+        figures["plots"] = [str(p) for p in plot(traces, Path(out))]
+    return figures
+
+
+def table(figures: dict[str, Any]) -> str:
+    """The Fig. 4 numbers and the claims table as text."""
+    rows = [
+        [r["scheme"], r["gamma"], r["sigma"], r["lambda"], r["hf_energy"], r["sse_v"], r["sse_T"],
+         r["settle_ms"], r["reject_ms"]]
+        for r in figures["fig4"]
+    ]  # fmt: skip
+    head = [
+        "scheme",
+        "gamma",
+        "sigma",
+        "lambda",
+        "HF energy",
+        "SSE v m/s",
+        "SSE T K",
+        "settle ms",
+        "reject ms",
+    ]
+    text = format_table(head, rows, f"Fig. 4: plasma spray, {figures['horizon_ms']:g} ms, step at "
+                        f"{figures['t_dist_ms']:g} ms (band {BAND[0]:g} m/s, {BAND[1]:g} K)")  # fmt: skip
+    claims = [[c["claim"], c["measured"], c["holds"]] for c in figures["claims"]]
+    return text + "\n\n" + format_table(["claim (Sec. 4)", "measured", "holds"], claims, "Claims")
+
+
+def plot(traces: dict[str, Any], out: Path) -> list[Path]:
+    """``mrmrac_fig4.png`` (3 columns like Fig. 4) and, when run, ``mrmrac_fig5.png``, ``mrmrac_fig6.png``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out.mkdir(parents=True, exist_ok=True)
+    names = ["v [m/s]", "T [K]", "P Ar [slm]", "Q H2 [slm]", "I [A]"]
+    res = traces["fig4"]
+    t = np.arange(res["y"].shape[1]) * DT * 10
+    fig, axes = plt.subplots(5, 3, figsize=(14, 13), sharex=True)
+    for i, (_, gamma, sigma, lam) in enumerate(FIG4):
+        col = i // 3
+        label = {0: f"gamma={gamma:g}", 1: f"sigma={sigma:g}", 2: f"lambda={lam:g}"}[col]
+        for j in range(2):
+            axes[j, col].plot(t, res["y"][i, :, j], label=label)
+        for j in range(3):
+            axes[2 + j, col].plot(t, res["u"][i, :, j], label=label)
+    for col, title in enumerate(["MRAC", "R-MRAC (gamma=20)", "MR-MRAC (gamma=20, sigma=1e8)"]):
+        axes[0, col].set_title(title)
+        axes[0, col].legend(fontsize=8)
+        axes[-1, col].set_xlabel("t [ms]")
+    for j, n in enumerate(names):
+        axes[j, 0].set_ylabel(n)
+    for a in axes.flat:
+        a.grid(alpha=0.3)
+    paths = [out / "mrmrac_fig4.png"]
+    fig.savefig(paths[0], dpi=100, bbox_inches="tight")
+    plt.close(fig)
+    if "fig5" in traces:
+        r5 = traces["fig5"]
+        t = np.arange(r5["y"].shape[1]) * DT * 10
+        fig, axes = plt.subplots(5, 2, figsize=(12, 13), sharex=True)
+        for i in range(r5["y"].shape[0]):
+            col, label = i // 2, "MRAC" if i % 2 == 0 else "MR-MRAC"
+            for j in range(2):
+                axes[j, col].plot(t, r5["y"][i, :, j], label=label)
+                if i % 2:
+                    axes[j, col].plot(t, r5["y_m"][i, :, j], "k--", lw=0.8, label="reference model")
+            for j in range(3):
+                axes[2 + j, col].plot(t, r5["u"][i, :, j], label=label)
+            axes[0, col].set_title(traces["cases"][col])
+        for j, n in enumerate(names):
+            axes[j, 0].set_ylabel(n)
+        for a in axes.flat:
+            a.grid(alpha=0.3)
+        axes[0, 0].legend(fontsize=8)
+        paths.append(out / "mrmrac_fig5.png")
+        fig.savefig(paths[-1], dpi=100, bbox_inches="tight")
+        plt.close(fig)
+        r6 = traces["fig6"]
+        fig, axes = plt.subplots(5, 1, figsize=(8, 12), sharex=True)
+        for j in range(2):
+            axes[j].plot(t, R_DES[j] + r6["dy_open"][:, j], label="open loop (quasi-static)")
+            axes[j].plot(t, r6["y"][:, j], label="MR-MRAC")
+        for j in range(3):
+            axes[2 + j].plot(t, r6["u"][:, j])
+        for j, n in enumerate(names):
+            axes[j].set_ylabel(n)
+            axes[j].grid(alpha=0.3)
+        axes[0].legend(fontsize=8)
+        axes[-1].set_xlabel("t [ms]")
+        paths.append(out / "mrmrac_fig6.png")
+        fig.savefig(paths[-1], dpi=100, bbox_inches="tight")
+        plt.close(fig)
+    return paths

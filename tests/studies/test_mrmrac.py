@@ -1,0 +1,51 @@
+"""Case study A (MR-MRAC, plasma spray): a reduced run of jaxctl.studies.mrmrac and the claims that hold."""
+
+import numpy as np
+import pytest
+
+from jaxctl.studies import mrmrac
+
+
+@pytest.fixture(scope="module")
+def figures(tmp_path_factory):
+    out = tmp_path_factory.mktemp("mrmrac")
+    return mrmrac.run(out=out, progress=False, horizon_ms=60.0, t_dist_ms=30.0, sec42_horizon_ms=100.0)
+
+
+def _claims(figures):
+    return {c["claim"]: c for c in figures["claims"]}
+
+
+def test_fig4_claims_that_reproduce(figures):
+    claims = _claims(figures)
+    for key in [
+        "MRAC: HF input energy grows with gamma (1 < 5 < 20)",
+        "MRAC: gamma = 20 oscillates at high frequency (HF >= 10x gamma = 5)",
+        "MRAC: small gamma slow (settle gamma=1 > gamma=5)",
+        "R-MRAC: steady-state error grows with sigma (1e4 < 1e6 < 1e8)",
+        "R-MRAC: HF energy falls as sigma grows (1e4 > 1e8)",
+        "MR-MRAC lambda=1: less HF energy than MRAC gamma=20",
+        "all 9 runs: commanded inputs inside the limits",
+        "eq. 15: ||e|| < 2 lmax(P) d_max / lmin(Q) after the transient",
+    ]:
+        assert claims[key]["holds"], (key, claims[key]["measured"])
+
+
+def test_claims_that_do_not_reproduce_are_reported(figures):
+    claims = _claims(figures)
+    # with the linear first-order plant MRAC at gamma = 20 stays stable (no unmodelled dynamics)
+    assert not claims["MRAC: gamma = 20 becomes unstable"]["holds"]
+    rows = figures["fig4"]
+    assert all(np.isfinite(r["e_late_max"]) for r in rows)
+    # MR-MRAC (lambda = 1) removes most of R-MRAC's (sigma = 1e8) steady-state error
+    assert rows[8]["sse_v"] < 0.1 * rows[5]["sse_v"]
+    assert np.isfinite(rows[8]["reject_ms"])
+
+
+def test_sec42_and_outputs(figures):
+    claims = _claims(figures)
+    assert claims["Fig. 6: commanded inputs inside the limits"]["holds"]
+    assert claims["Fig. 6: MR-MRAC attenuates combined disturbances (max error < open-loop shift)"]["holds"]
+    assert len(figures["sec42"]["fig5"]) == 4
+    assert "Claims" in figures["table"]
+    assert len(figures["plots"]) == 3
