@@ -3,11 +3,15 @@
 Workload: the demo's flexible two-mass drive under LQR (jaxctl.studies.demo), 1,000 samples of 10 ms
 per scenario, each scenario its own smooth random disturbance (sampled and held over each sample, so
 both tools integrate the same inputs) and initial offset; each scenario returns its final state and the
-IAE of cart 2's position. jaxctl runs all scenarios as one compiled ``sweep`` of the sampled-data loop
-(continuous plant, RK4 with 2 sub-steps per 10 ms sample, controller sampled every 10 ms); the baseline
-simulates the same sampled-data loop, exactly discretised (ZOH plant, ``u_k = -K x_k``), with
-``control.forced_response`` in a Python loop (timed on a sample, extrapolated). Both are timed after
-compilation / warm-up; medians of repeats; the same run. ``--json`` prints the figures as JSON.
+IAE of cart 2's position. The controller is sampled every 10 ms (``u_k = -K x_k``, held).
+
+- baseline: the sampled-data loop exactly discretised (ZOH plant) and simulated with
+  ``control.forced_response``, one call per scenario in a Python loop (timed on a sample, extrapolated);
+- jaxctl, exact ZOH: the same discrete plant (``jaxctl.c2d``), all scenarios as one compiled ``sweep``;
+- jaxctl, RK4: the continuous plant integrated by RK4 with 2 sub-steps per sample.
+
+All are timed after compilation / warm-up; medians of repeats; the same run. ``--json`` prints the
+figures as one JSON object.
 
     python benchmarks/simulate.py [--scenarios 10000] [--baseline-sample 200] [--repeats 3] [--json]
 """
@@ -50,33 +54,29 @@ def main(argv=None) -> int:
     parser.add_argument("--scenarios", type=int, default=10_000)
     parser.add_argument("--baseline-sample", type=int, default=200)
     parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--chunk", type=int, default=10_000, help="sweep chunk size")
+    parser.add_argument("--chunk", type=int, default=512, help="sweep chunk size (512: best measured here)")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
     import control
 
     plant = demo.two_mass_plant()
     K = np.asarray(jaxctl.lqr(plant.A, plant.B, jnp.diag(jnp.array([10.0, 1.0, 1e4, 10.0])), jnp.eye(1)).K)
-    d, x0 = scenarios(args.scenarios)
     ctrl = jaxctl.state_feedback(K)
-
-    def run_one(member):
-        traj = jaxctl.simulate(plant, ctrl, member["x0"], None, member["d"], demo.DT, demo.STEPS, substeps=2)
-        return traj.x_final, jaxctl.metrics.iae(traj.x[:, 2], demo.DT)
-
+    discrete = jaxctl.c2d(plant, demo.DT, "zoh")
+    d, x0 = scenarios(args.scenarios)
     batch = {"d": d, "x0": x0}
 
-    def run_jaxctl():
-        return jaxctl.sweep(run_one, batch, chunk_size=args.chunk, progress=False)
+    def scenario(model, substeps):
+        def run_one(member):
+            traj = jaxctl.simulate(
+                model, ctrl, member["x0"], None, member["d"], demo.DT, demo.STEPS, substeps=substeps
+            )
+            return traj.x_final, jaxctl.metrics.iae(traj.x[:, 2], demo.DT)
 
-    compile_start = time.perf_counter()
-    xf_jax, iae_jax = run_jaxctl()
-    first_call = time.perf_counter() - compile_start
-    t_jax = median_time(run_jaxctl, args.repeats)
+        return run_one
 
-    A, B, E = (np.asarray(m) for m in (plant.A, plant.B, plant.E))
-    sysd = control.c2d(control.ss(A, np.hstack([B, E]), np.eye(4), 0), demo.DT, "zoh")
-    Ad, Bd, Ed = sysd.A, sysd.B[:, :1], sysd.B[:, 1:]
+    # Baseline: python-control on the exactly discretised closed loop.
+    Ad, Bd, Ed = (np.asarray(m) for m in (discrete.A, discrete.B, discrete.E))
     closed = control.ss(Ad - Bd @ K, Ed, np.eye(4), 0, demo.DT)
     sample = min(args.baseline_sample, args.scenarios)
     T = np.arange(demo.STEPS + 1) * demo.DT
@@ -91,45 +91,57 @@ def main(argv=None) -> int:
 
     ref = baseline()
     t_ref = median_time(baseline, args.repeats) * args.scenarios / sample
-    deviation = max(float(np.max(np.abs(xf_jax[i] - ref[i][0]))) for i in range(sample))
-    iae_rel = max(abs(float(iae_jax[i]) / ref[i][1] - 1.0) for i in range(sample))
+    rows = [
+        [f"python-control loop ({sample} timed)", t_ref, 1e6 * t_ref / args.scenarios, 1.0, 0.0, 0.0, 0.0]
+    ]
     figures = {
         "scenarios": args.scenarios,
         "steps": demo.STEPS,
-        "jaxctl_s": t_jax,
-        "jaxctl_first_call_s": first_call,
-        "python_control_s_extrapolated": t_ref,
-        "python_control_sample": sample,
-        "speedup": t_ref / t_jax,
-        "max_abs_final_state_deviation": deviation,
-        "max_rel_iae_deviation": iae_rel,
         "chunk_size": args.chunk,
         "devices": len(jax.devices()),
+        "python_control_s_extrapolated": t_ref,
+        "python_control_sample": sample,
+        "jaxctl": {},
     }
+    for name, model, substeps in (("exact ZOH", discrete, 1), ("RK4 x2", plant, 2)):
+        fn = scenario(model, substeps)
+
+        def run_jaxctl(fn=fn):
+            return jaxctl.sweep(fn, batch, chunk_size=args.chunk, progress=False)
+
+        start = time.perf_counter()
+        xf, iae = run_jaxctl()
+        first = time.perf_counter() - start
+        t = median_time(run_jaxctl, args.repeats)
+        dev = max(float(np.max(np.abs(xf[i] - ref[i][0]))) for i in range(sample))
+        rel = max(abs(float(iae[i]) / ref[i][1] - 1.0) for i in range(sample))
+        figures["jaxctl"][name] = {
+            "s": t,
+            "first_call_s": first,
+            "speedup": t_ref / t,
+            "max_abs_final_state_deviation": dev,
+            "max_rel_iae_deviation": rel,
+        }
+        rows.append(
+            [f"jaxctl sweep(simulate), {name}", t, 1e6 * t / args.scenarios, t_ref / t, first, dev, rel]
+        )
     if args.json:
         print(dumps(figures))
         return 0
-    rows = [
-        ["jaxctl sweep(simulate)", args.scenarios, t_jax, 1e6 * t_jax / args.scenarios, 1.0],
-        [
-            f"python-control loop ({sample} timed)",
-            args.scenarios,
-            t_ref,
-            1e6 * t_ref / args.scenarios,
-            t_ref / t_jax,
-        ],
+    headers = [
+        "tool",
+        "total s",
+        "us / scenario",
+        "speedup",
+        "first call s",
+        "max |dx_final|",
+        "max rel dIAE",
     ]
-    print(
-        format_table(
-            ["tool", "scenarios", "total s", "us / scenario", "speedup"],
-            rows,
-            f"Closed-loop simulation, {demo.STEPS} steps per scenario, float64, median of {args.repeats}",
-        )
+    title = (
+        f"Closed-loop simulation of {args.scenarios} scenarios x {demo.STEPS} steps, float64, "
+        f"median of {args.repeats}, chunk {args.chunk}"
     )
-    print(
-        f"jaxctl first call (with compilation): {first_call:.2f} s; over the timed sample: max "
-        f"|x_final difference| {deviation:.2e}, max relative IAE difference {iae_rel:.2e}"
-    )
+    print(format_table(headers, rows, title))
     return 0
 
 

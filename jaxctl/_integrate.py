@@ -9,6 +9,8 @@ import jax.numpy as jnp
 
 __all__ = ["rk4_step"]
 
+_UNROLL = 4
+
 
 def rk4_step(
     f: Callable[[jax.Array, jax.Array], jax.Array],
@@ -45,6 +47,8 @@ def rk4_step(
         incr = jax.tree.map(lambda a, b, c, d: (a + 2 * b + 2 * c + d) / 6, k1, k2, k3, k4)
         return axpy(h, incr, x)
 
-    if substeps == 1:
-        return one(0, x)
+    if substeps <= _UNROLL:  # a few sub-steps unrolled: XLA fuses them, no loop overhead per sample
+        for i in range(substeps):
+            x = one(i, x)
+        return x
     return jax.lax.fori_loop(0, substeps, one, x)

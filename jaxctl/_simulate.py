@@ -171,8 +171,12 @@ def simulate(
         y_meas = plant.output(x, u_last, t) + meas_noise(k0, t)
         u_cmd, cstate = controller.step(cstate, y_meas, ref(k0, t), t)
         u_cmd = saturate(u_cmd)
-        ks = k0 + jnp.arange(control_every)
-        (x, buf, _), out = jax.lax.scan(plant_sample, (x, buf, u_cmd), ks)
+        if control_every == 1:  # no inner loop: one plant sample per controller sample
+            (x, buf, _), out = plant_sample((x, buf, u_cmd), k0)
+            out = jax.tree.map(lambda a: a[None], out)
+        else:
+            ks = k0 + jnp.arange(control_every)
+            (x, buf, _), out = jax.lax.scan(plant_sample, (x, buf, u_cmd), ks)
         u_applied = out[3][-1]
         return (x, cstate, buf, u_applied), (out, cstate)
 
