@@ -92,7 +92,7 @@ def run(
     traces = {}
     for name, ctrl in controllers(plant).items():
         start = time.perf_counter()
-        res = sweep(_scenario(plant, ctrl), keys, chunk_size=250, progress=progress, label=name)
+        res = sweep(_scenario(plant, ctrl), keys, chunk_size=500, progress=progress, label=name)
         traces[name] = (res["p2"], res["iae"])
         figures["controllers"][name] = {
             "iae_median_m_s": float(np.median(res["iae"])),
