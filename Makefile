@@ -15,7 +15,7 @@ demo: $(VENV)/.installed
 	$(BIN)/jaxctl demo
 
 test: $(VENV)/.installed
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q --nbmake tests notebooks
 
 bench: $(VENV)/.installed
 	$(BIN)/python benchmarks/simulate.py
