@@ -1,17 +1,22 @@
 """Benchmark of jaxctl's ADMM QP solver against OSQP and Clarabel.
 
 Workloads:
-  (a) 1,024 condensed MPC QPs of the linearised quadruple-tank process (Johansson, "The quadruple-
-      tank process", IEEE TCST 2000, eqs. 1-4 and Table I, minimum-phase point P-), discretised
-      with a zero-order hold at Ts = 5 s; horizon N = 20, 2 inputs and 4 states in deviation from
-      the operating point, input boxes (pump voltages 0..6 V) and state boxes (levels 0.2..20 cm),
-      Q = I, R = 0.01 I, random initial states. 40 variables, 120 rows, shared P and A.
+  (a) 1,024 condensed MPC QPs of the four-tank plant of seed 002 Sec. 5.2 (the discrete model
+      printed there, h = 1 s; ``qp_data.four_tank_mpc``): horizon N = 20, input boxes |u| <= 3 V,
+      state boxes x_min = -(12.263, 1.409, 12.783, 1.634) cm, x_max = x_min + 40, Q = I,
+      R = 0.01 I, terminal cost from the DARE, initial states uniform in [x_min, x_min + 20]
+      (levels 0-20 cm): about 73% of the input rows saturate and state bounds are active in about
+      8% of the problems. 40 variables, 120 rows, shared P and A.
   (b) the 60 MPC problems of ../shared/qp/mpc_qpbenchmark (eps_abs 1e-9, eps_rel 0).
   (c) the 36 small Maros-Meszaros problems of ../shared/qp/maros_meszaros (eps 1e-6).
 
 Solvers: jaxctl (``jax.vmap(solve_qp)``; per problem for (c)), OSQP 1.1 (Python loop, warm
 started through ``update``), Clarabel (Python loop). Times are per QP after compilation, median of
-repeats; deviations are max |x - x_ref| against Clarabel at tolerance 1e-10.
+repeats; deviations are max |x - x_ref|. For (a) x_ref is Clarabel at tolerance 1e-10 refined
+by an exact active-set KKT solve (``qp_data.reference_solve``): Clarabel alone is only ~1e-3
+accurate in x there (its gap test bounds the objective error, and P has eigenvalues down to 0.012),
+which is what stalled the earlier "accuracy vs Clarabel" at ~4e-5. For (b), (c) x_ref is Clarabel.
+"ratio" is the time of the OSQP loop (eps 1e-5) divided by the row's time, in the same run.
 
 Usage: ``python benchmarks/qp.py [--json] [--sets abc] [--repeats 3]``.
 """
@@ -30,7 +35,6 @@ jax.config.update("jax_enable_x64", True)
 
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
-import scipy.linalg  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "solvers"))
 import qp_data  # noqa: E402
@@ -42,45 +46,6 @@ for _missing in ("qpax", "jaxopt"):
         __import__(_missing)
     except ImportError:
         print(f"note: {_missing} is not installed; skipped", file=sys.stderr)
-
-
-def four_tank_mpc(n_qp=1024, N=20, Ts=5.0, seed=0):
-    """Condensed MPC QPs ``(P, A, q (B, n), l (B, m), u (B, m))`` of the quadruple tank."""
-    a_t = np.array([28.0, 32.0, 28.0, 32.0])  # tank cross sections A1..A4 [cm^2]
-    a_o = np.array([0.071, 0.057, 0.071, 0.057])  # outlet areas a1..a4 [cm^2]
-    g = 981.0
-    h0 = np.array([12.4, 12.7, 1.8, 1.4])  # operating levels [cm]
-    k1, k2, g1, g2 = 3.33, 3.35, 0.70, 0.60  # pump gains [cm^3/Vs], valve ratios (P-)
-    T = a_t / a_o * np.sqrt(2 * h0 / g)
-    Ac = np.diag(-1 / T)
-    Ac[0, 2] = a_t[2] / (a_t[0] * T[2])
-    Ac[1, 3] = a_t[3] / (a_t[1] * T[3])
-    Bc = np.array(
-        [[g1 * k1 / a_t[0], 0], [0, g2 * k2 / a_t[1]], [0, (1 - g2) * k2 / a_t[2]],
-         [(1 - g1) * k1 / a_t[3], 0]]
-    )  # fmt: skip
-    M = scipy.linalg.expm(np.block([[Ac, Bc], [np.zeros((2, 6))]]) * Ts)
-    Ad, Bd = M[:4, :4], M[:4, 4:]
-    nx, nu = 4, 2
-    Sx = np.vstack([np.linalg.matrix_power(Ad, k + 1) for k in range(N)])
-    Su = np.zeros((N * nx, N * nu))
-    for k in range(N):
-        for j in range(k + 1):
-            Su[k * nx : (k + 1) * nx, j * nu : (j + 1) * nu] = np.linalg.matrix_power(Ad, k - j) @ Bd
-    Qb = np.eye(N * nx)
-    Rb = 0.01 * np.eye(N * nu)
-    P = Su.T @ Qb @ Su + Rb
-    P = 0.5 * (P + P.T)
-    A = np.vstack([np.eye(N * nu), Su])
-    u_lo, u_hi = np.tile([-3.0, -3.0], N), np.tile([3.0, 3.0], N)  # 0..6 V around 3 V
-    x_lo, x_hi = np.tile(0.2 - h0, N), np.tile(20.0 - h0, N)
-    rng = np.random.default_rng(seed)
-    x0 = rng.uniform(0.6 * (0.2 - h0), 0.6 * (20.0 - h0), size=(n_qp, nx))
-    q = (x0 @ Sx.T) @ Qb @ Su
-    free = x0 @ Sx.T
-    l = np.hstack([np.tile(u_lo, (n_qp, 1)), x_lo - free])
-    u = np.hstack([np.tile(u_hi, (n_qp, 1)), x_hi - free])
-    return P, A, q, l, u
 
 
 def _median_time(fn, repeats):
@@ -133,19 +98,19 @@ def _clarabel_loop(problems, repeats):
 
 
 def bench_a(repeats, n_qp=1024):
-    P, A, q, l, u = four_tank_mpc(n_qp)
+    P, A, q, l, u = qp_data.four_tank_mpc(n_qp)
     problems = [(P, q[i], A, l[i], u[i]) for i in range(n_qp)]
-    refs = [qp_data.clarabel_solve(*p) for p in problems]
-    x_ref = np.stack([r[0] for r in refs])
+    x_ref = np.stack([qp_data.reference_solve(*p)[0] for p in problems])
     rows = []
-    inv = QPSettings(kkt_solver="inverse")
+    tight = QPSettings(eps_abs=1e-7, eps_rel=1e-7)
+    early = tight._replace(early_polish=True)
     variants = {
-        "jaxctl vmap f64 inverse eps 1e-6": (inv._replace(eps_abs=1e-6, eps_rel=1e-6), "f8"),
-        "jaxctl vmap f64 inverse eps 1e-7": (inv._replace(eps_abs=1e-7, eps_rel=1e-7), "f8"),
-        "jaxctl vmap f64 cholesky eps 1e-7": (QPSettings(eps_abs=1e-7, eps_rel=1e-7), "f8"),
-        "jaxctl vmap f64 per-member rho eps 1e-7": (
-            QPSettings(eps_abs=1e-7, eps_rel=1e-7, shared_batch=False), "f8"),
-        "jaxctl vmap f32 inverse eps 1e-5": (inv._replace(eps_abs=1e-5, eps_rel=1e-5), "f4"),
+        "jaxctl f64 eps 1e-7 early polish": (early, "f8"),
+        "jaxctl f64 eps 1e-7 early polish rho 0.003": (early._replace(rho=0.003), "f8"),
+        "jaxctl f64 eps 1e-6": (tight._replace(eps_abs=1e-6, eps_rel=1e-6), "f8"),
+        "jaxctl f64 eps 1e-6 cholesky": (
+            tight._replace(eps_abs=1e-6, eps_rel=1e-6, kkt_solver="cholesky"), "f8"),
+        "jaxctl f32 eps 1e-4": (QPSettings(eps_abs=1e-4, eps_rel=1e-4), "f4"),
     }  # fmt: skip
     in_axes = (QPProblem(None, 0, None, 0, 0),)
     for name, (s, dt) in variants.items():
@@ -157,13 +122,22 @@ def bench_a(repeats, n_qp=1024):
         dev = float(np.abs(np.asarray(sol.x, np.float64) - x_ref).max())
         it = np.asarray(sol.iterations)
         rows.append(_row("a", name, t, float(np.mean(it)), ok, dev) | {"max_iter": int(it.max())})
-    t, (xs, its, ok) = _osqp_loop(problems, repeats, eps_abs=1e-5, eps_rel=1e-5)
-    rows.append(_row("a", "OSQP loop warm eps 1e-5", t, float(np.mean(its)), ok / n_qp,
-                     float(np.abs(np.stack(xs) - x_ref).max())))  # fmt: skip
+    for name, kw in {
+        "OSQP loop warm eps 1e-5": dict(eps_abs=1e-5, eps_rel=1e-5),
+        "OSQP loop warm eps 1e-7": dict(eps_abs=1e-7, eps_rel=1e-7),
+        "OSQP loop warm eps 1e-3 polish": dict(polish=True),
+    }.items():
+        t, (xs, its, ok) = _osqp_loop(problems, repeats, **kw)
+        dev = float(np.abs(np.stack(xs) - x_ref).max())
+        row = _row("a", name, t, float(np.mean(its)), ok / n_qp, dev)
+        rows.append(row | {"max_iter": int(max(its))})
     t, out = _clarabel_loop(problems, 1)
     rows.append(_row("a", "Clarabel loop", t, float("nan"),
                      float(np.mean([o[2] == "Solved" for o in out])),
                      float(np.abs(np.stack([o[0] for o in out]) - x_ref).max())))  # fmt: skip
+    t_osqp = next(r["us_per_qp"] for r in rows if r["solver"] == "OSQP loop warm eps 1e-5")
+    for r in rows:
+        r["ratio"] = t_osqp / r["us_per_qp"]
     return rows
 
 
@@ -246,12 +220,16 @@ def main(argv=None):
     if args.json:
         print(json.dumps({"rows": rows, "device": str(jax.devices()[0])}))
         return
-    hdr = f"{'set':3s} {'solver':44s} {'us/QP':>10s} {'iter':>8s} {'success':>8s} {'max dev':>9s}"
+    hdr = (
+        f"{'set':3s} {'solver':44s} {'us/QP':>10s} {'iter':>8s} {'max it':>7s} {'success':>8s} "
+        f"{'max dev':>9s} {'ratio':>6s}"
+    )
     print(hdr)
     print("-" * len(hdr))
     for r in rows:
         print(f"{r['workload']:3s} {r['solver']:44s} {r['us_per_qp']:10.1f} {r['mean_iter']:8.1f} "
-              f"{r['success']:8.3f} {r['max_dev']:9.1e}")  # fmt: skip
+              f"{r.get('max_iter', ''):>7} {r['success']:8.3f} {r['max_dev']:9.1e} "
+              f"{r.get('ratio', float('nan')):6.1f}")  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -7,10 +7,17 @@ A single problem is the batch ``B = 1``; ``jax.vmap`` over problems with differe
 this driver (see ``_qp_batch.py``).
 
 Loop structure (vmap friendly): an outer ``while_loop`` whose body runs ``check_interval`` ADMM
-iterations in a ``fori_loop``, then the termination / infeasibility tests, then (every
-``adaptive_rho_interval`` iterations) the rho update and refactorisation. Members that finished are
-frozen; the loop stops when every member has a status. rho is shared by the batch and adapted
-from the geometric mean of the members' OSQP estimates (for ``B = 1`` this is OSQP's rule).
+iterations in a ``fori_loop``, then the termination / infeasibility tests (and, with
+``early_polish``, a polishing attempt), then (every ``adaptive_rho_interval`` iterations) the rho
+update and refactorisation. Members that finished are frozen; the loop stops when every member has
+a status. rho is shared by the batch and adapted from the geometric mean of the running members'
+OSQP estimates (for ``B = 1`` this is OSQP's rule).
+
+Compaction: in a batch of at least ``COMPACT_MIN`` members the slowest member would set the pace
+of all. The loop therefore runs in phases of shrinking static sizes ``B, B/4, B/16, ...`` (down to
+``COMPACT_MIN / 4``): a phase ends when at most the next size of members still runs, and the next
+phase gathers those members (and their data) into the smaller arrays, so that the cost of the
+tail is that of the members that are still running.
 """
 
 from __future__ import annotations
@@ -23,7 +30,7 @@ from jax import lax
 from jax.scipy.linalg import cho_solve
 
 from . import _qp_checks as chk
-from ._qp_polish import polish_batch
+from ._qp_polish import polish_batch, polish_shared, shared_polish_setup
 from ._qp_scaling import Scaling, ruiz_scale, scale_bounds, scale_iterates, unscale_iterates
 from ._qp_types import RUNNING, QPSettings, QPStatus
 
@@ -31,6 +38,9 @@ from ._qp_types import RUNNING, QPSettings, QPStatus
 INF_BOUND = 1e20
 RHO_EQ_OVER_RHO_INEQ = 1e3
 RHO_TOL = 1e-4
+#: Batches of at least this size shrink to their running members (see module docstring).
+COMPACT_MIN = 64
+COMPACT_FACTOR = 4
 
 
 class RawSolution(NamedTuple):
@@ -47,6 +57,16 @@ class RawSolution(NamedTuple):
     rho: jax.Array
 
 
+class _Data(NamedTuple):
+    """Per-member data of a (sub-)batch: scaled ``q`` (B, n), ``l``, ``u`` and infinite masks."""
+
+    q: jax.Array
+    l: jax.Array
+    u: jax.Array
+    inf_l: jax.Array
+    inf_u: jax.Array
+
+
 class _State(NamedTuple):
     x: jax.Array
     z: jax.Array
@@ -58,9 +78,12 @@ class _State(NamedTuple):
     prim: jax.Array
     dual: jax.Array
     gap: jax.Array
-    rho: jax.Array
+    rho: jax.Array  # shared by the (sub-)batch from here on
     factor: jax.Array
     k: jax.Array
+
+
+_BATCHED = _State._fields[:10]
 
 
 def _rho_vector(rho, free, eq):
@@ -81,8 +104,17 @@ def _factor(P, A, rho_vec, sigma, kind):
 def _solve(factor, rhs, kind):
     """Solve with the factored KKT matrix for a batch of right-hand sides ``(B, n)``."""
     if kind == "inverse":
-        return rhs @ factor
+        return rhs @ factor  # the inverse is symmetric
     return cho_solve((factor, True), rhs.T).T
+
+
+def phase_sizes(n_b: int) -> tuple[int, ...]:
+    """Static batch sizes of the compaction phases of a batch of ``n_b`` members."""
+    sizes = [n_b]
+    if n_b >= COMPACT_MIN:
+        while sizes[-1] // COMPACT_FACTOR >= COMPACT_MIN // COMPACT_FACTOR:
+            sizes.append(sizes[-1] // COMPACT_FACTOR)
+    return tuple(sizes)
 
 
 def admm_solve(P, q, A, l, u, x0, z0, y0, rho0, settings: QPSettings) -> RawSolution:
@@ -101,7 +133,10 @@ def admm_solve(P, q, A, l, u, x0, z0, y0, rho0, settings: QPSettings) -> RawSolu
     s = settings
     dtype = P.dtype
     n_b, m = l.shape
+    n = P.shape[0]
     kind = s.kkt_solver
+    if kind == "auto":
+        kind = "inverse" if n_b > 1 else "cholesky"
     inf_l = l <= -INF_BOUND
     inf_u = u >= INF_BOUND
     l = jnp.where(inf_l, -jnp.inf, l)
@@ -118,6 +153,10 @@ def admm_solve(P, q, A, l, u, x0, z0, y0, rho0, settings: QPSettings) -> RawSolu
     rho = jnp.clip(jnp.asarray(rho0, dtype), chk.RHO_MIN, chk.RHO_MAX)
     factor = _factor(Ps, As, _rho_vector(rho, free, eq), s.sigma, kind)
     setup_ok = jnp.all(jnp.isfinite(factor))
+    early = s.early_polish and m > 0
+    if early:
+        spol = shared_polish_setup(Ps, As, s.polish_delta)
+        kmax = min(m, n)
 
     n_blocks = -(-s.max_iter // s.check_interval)
     max_iter = n_blocks * s.check_interval
@@ -131,48 +170,62 @@ def admm_solve(P, q, A, l, u, x0, z0, y0, rho0, settings: QPSettings) -> RawSolu
         jnp.zeros((n_b,), jnp.int32), zero_b + jnp.inf, zero_b + jnp.inf, zero_b + jnp.inf,
         rho, factor, jnp.zeros((), jnp.int32),
     )  # fmt: skip
+    data = _Data(qs, ls, us, inf_l, inf_u)
 
-    def admm_iter(carry, rho_vec, factor):
-        x, z, y, _, _ = carry
-        rhs = s.sigma * x - qs + (rho_vec * z - y) @ As
-        xt = _solve(factor, rhs, kind)
-        zt = xt @ As.T
-        xn = alpha * xt + (1.0 - alpha) * x
-        zr = alpha * zt + (1.0 - alpha) * z
-        zn = jnp.clip(zr + y / rho_vec, ls, us)
-        yn = y + rho_vec * (zr - zn)
-        return xn, zn, yn, xn - x, yn - y
-
-    def body(st: _State) -> _State:
+    def body(d: _Data, st: _State) -> _State:
         running = st.status == RUNNING
         rho_vec = _rho_vector(st.rho, free, eq)
-        carry = (st.x, st.z, st.y, st.dx, st.dy)
-        x, z, y, dx, dy = lax.fori_loop(
-            0, s.check_interval, lambda _, c: admm_iter(c, rho_vec, st.factor), carry
-        )
+        irho_vec = 1.0 / rho_vec
+        factor = st.factor
+
+        def admm_iter(x, z, y):
+            rhs = s.sigma * x - d.q + (rho_vec * z - y) @ As
+            xt = _solve(factor, rhs, kind)
+            zt = xt @ As.T
+            xn = alpha * xt + (1.0 - alpha) * x
+            zr = alpha * zt + (1.0 - alpha) * z
+            zn = jnp.clip(zr + y * irho_vec, d.l, d.u)
+            return xn, zn, y + rho_vec * (zr - zn)
+
+        x, z, y = lax.fori_loop(0, s.check_interval - 1, lambda _, c: admm_iter(*c), (st.x, st.z, st.y))
+        xp_, yp_ = x, y
+        x, z, y = admm_iter(x, z, y)  # the last step of the block also gives the deltas
+        dx, dy = x - xp_, y - yp_
         k = st.k + s.check_interval
-        res = chk.residuals(Ps, qs, As, ls, us, x, z, y, sc)
+        res = chk.residuals(Ps, d.q, As, d.l, d.u, x, z, y, sc)
         finite = (
             jnp.all(jnp.isfinite(x), axis=-1)
             & jnp.all(jnp.isfinite(y), axis=-1)
             & jnp.all(jnp.isfinite(z), axis=-1)
             & jnp.isfinite(res.prim) & jnp.isfinite(res.dual)
         )  # fmt: skip
-
-        def classify(f):
-            solved = chk.converged(res, f * s.eps_abs, f * s.eps_rel, s.check_dualgap)
-            pinf = chk.primal_infeasible(As, ls, us, y, dy, sc, f * s.eps_prim_inf, inf_l, inf_u)
-            dinf = chk.dual_infeasible(Ps, qs, As, x, dx, sc, f * s.eps_dual_inf, inf_l, inf_u)
-            return solved, pinf, dinf
-
-        solved, pinf, dinf = classify(1.0)
+        solved = chk.converged(res, s.eps_abs, s.eps_rel, s.check_dualgap)
+        solved10 = chk.converged(res, 10.0 * s.eps_abs, 10.0 * s.eps_rel, s.check_dualgap)
+        pinf, pinf10 = chk.primal_infeasible(
+            As, d.l, d.u, y, dy, sc, (s.eps_prim_inf, 10.0 * s.eps_prim_inf), d.inf_l, d.inf_u
+        )
+        dinf, dinf10 = chk.dual_infeasible(
+            Ps, d.q, As, x, dx, sc, (s.eps_dual_inf, 10.0 * s.eps_dual_inf), d.inf_l, d.inf_u
+        )
+        prim, dual, gap = res.prim, res.dual, res.gap
+        if early:
+            xq, zq, yq, ok = polish_shared(
+                Ps, d.q, As, d.l, d.u, z, y, spol, s.polish_delta, s.polish_refine_iter, kmax
+            )
+            rq = chk.residuals(Ps, d.q, As, d.l, d.u, xq, zq, yq, sc)
+            take = ok & ~solved & chk.converged(rq, s.eps_abs, s.eps_rel, s.check_dualgap)
+            t2 = take[:, None]
+            x, z, y = jnp.where(t2, xq, x), jnp.where(t2, zq, z), jnp.where(t2, yq, y)
+            prim = jnp.where(take, rq.prim, prim)
+            dual = jnp.where(take, rq.dual, dual)
+            gap = jnp.where(take, rq.gap, gap)
+            solved = solved | take
         new = jnp.where(
             solved,
             int(QPStatus.SOLVED),
             jnp.where(pinf, int(QPStatus.PRIMAL_INFEASIBLE),
                       jnp.where(dinf, int(QPStatus.DUAL_INFEASIBLE), RUNNING)),
         )  # fmt: skip
-        solved10, pinf10, dinf10 = classify(10.0)
         last = jnp.where(
             solved10,
             int(QPStatus.SOLVED_INACCURATE),
@@ -191,7 +244,7 @@ def admm_solve(P, q, A, l, u, x0, z0, y0, rho0, settings: QPSettings) -> RawSolu
         nxt = _State(
             sel(x, st.x), sel(z, st.z), sel(y, st.y), sel(dx, st.dx), sel(dy, st.dy), status,
             jnp.where(running, k, st.iters).astype(jnp.int32),
-            sel(res.prim, st.prim), sel(res.dual, st.dual), sel(res.gap, st.gap),
+            sel(prim, st.prim), sel(dual, st.dual), sel(gap, st.gap),
             st.rho, st.factor, k,
         )  # fmt: skip
         if not s.adaptive_rho:
@@ -199,7 +252,8 @@ def admm_solve(P, q, A, l, u, x0, z0, y0, rho0, settings: QPSettings) -> RawSolu
         still = status == RUNNING
         rho_new = chk.aggregate_rho(st.rho, res.rho_estimate_ratio, still & keep)
         change = (rho_new > st.rho * s.adaptive_rho_tolerance) | (rho_new < st.rho / s.adaptive_rho_tolerance)
-        due = ((k // s.check_interval) % rho_every == 0) & jnp.any(still) & change
+        blk = k // s.check_interval
+        due = (blk % rho_every == 0) & jnp.any(still) & change
 
         def refactor(_):
             f = _factor(Ps, As, _rho_vector(rho_new, free, eq), s.sigma, kind)
@@ -209,7 +263,25 @@ def admm_solve(P, q, A, l, u, x0, z0, y0, rho0, settings: QPSettings) -> RawSolu
         rho_k, factor_k = lax.cond(due, refactor, lambda _: (st.rho, st.factor), None)
         return nxt._replace(rho=rho_k, factor=factor_k)
 
-    st = lax.while_loop(lambda st: jnp.any(st.status == RUNNING), body, state)
+    sizes = phase_sizes(n_b)
+    st = state
+    for j, size in enumerate(sizes):
+        nxt_size = sizes[j + 1] if j + 1 < len(sizes) else 0
+        if size == n_b:
+            idx, sub, d = None, st, data
+        else:  # gather the running members (all fit: at most `size` of them run)
+            idx = jnp.argsort(st.status != RUNNING, stable=True)[:size]
+            sub = st._replace(**{f: getattr(st, f)[idx] for f in _BATCHED})
+            d = _Data(*(v[idx] for v in data))
+
+        def cond(c, nxt_size=nxt_size):
+            return jnp.sum(c.status == RUNNING) > nxt_size
+
+        sub = lax.while_loop(cond, lambda c, d=d: body(d, c), sub)
+        if idx is None:
+            st = sub
+        else:
+            st = sub._replace(**{f: getattr(st, f).at[idx].set(getattr(sub, f)) for f in _BATCHED})
 
     x, z, y = st.x, st.z, st.y
     prim, dual, gap = st.prim, st.dual, st.gap

@@ -86,12 +86,13 @@ def converged(res: Residuals, eps_abs: float, eps_rel: float, check_gap: bool) -
     return ok
 
 
-def primal_infeasible(A, l, u, y, dy, scaling: Scaling, eps: float, inf_l, inf_u) -> jax.Array:
+def primal_infeasible(A, l, u, y, dy, scaling: Scaling, eps, inf_l, inf_u):
     """Primal infeasibility certificate test on the last dual step ``dy`` (B, m) -> (B,) bool.
 
     ``dy`` certifies infeasibility when ``A' dy = 0`` and ``u' dy+ + l' dy- < 0`` (rel. to
     ``||E dy||``). Components pushing into an infinite bound are projected out first. A step at
-    the rounding level of ``y`` (a converged iterate) certifies nothing.
+    the rounding level of ``y`` (a converged iterate) certifies nothing. ``eps`` may be a tuple of
+    tolerances: the measures are computed once and a tuple of results is returned.
     """
     norm = _amax(scaling.E * dy)
     noise = 100.0 * jnp.finfo(dy.dtype).eps * _amax(scaling.E * y)
@@ -99,25 +100,39 @@ def primal_infeasible(A, l, u, y, dy, scaling: Scaling, eps: float, inf_l, inf_u
     dy = jnp.where(inf_l, jnp.maximum(dy, 0.0), dy)
     supp = _support(dy, l, u)
     atdy = _amax((dy @ A) / scaling.D)
-    return (norm > DIVISION_TOL) & (norm > noise) & (supp < -eps * norm) & (atdy < eps * norm)
+    base = (norm > DIVISION_TOL) & (norm > noise)
+
+    def test(e):
+        return base & (supp < -e * norm) & (atdy < e * norm)
+
+    return tuple(test(e) for e in eps) if isinstance(eps, tuple) else test(eps)
 
 
-def dual_infeasible(P, q, A, x, dx, scaling: Scaling, eps: float, inf_l, inf_u) -> jax.Array:
+def dual_infeasible(P, q, A, x, dx, scaling: Scaling, eps, inf_l, inf_u):
     """Dual infeasibility certificate test on the last primal step ``dx`` (B, n) -> (B,) bool.
 
     ``dx`` certifies unboundedness when ``P dx = 0``, ``q' dx < 0`` and ``A dx`` lies in the
-    recession cone of ``[l, u]`` (relative to ``||D dx||``).
+    recession cone of ``[l, u]`` (relative to ``||D dx||``). ``eps`` may be a tuple, as in
+    :func:`primal_infeasible`.
     """
     norm = _amax(scaling.D * dx)
     noise = 100.0 * jnp.finfo(dx.dtype).eps * _amax(scaling.D * x)
-    tol = eps * norm
     cinv = 1.0 / scaling.c
     qdx = cinv * jnp.sum(q * dx, axis=-1)
     pdx = cinv * _amax((dx @ P) / scaling.D)
     adx = (dx @ A.T) / scaling.E
-    bad_rows = (~inf_u & (adx > tol[:, None])) | (~inf_l & (adx < -tol[:, None]))
-    cone = ~jnp.any(bad_rows, axis=-1)
-    return (norm > DIVISION_TOL) & (norm > noise) & (qdx < -tol) & (pdx < tol) & cone
+    # how far A dx leaves the recession cone of [l, u]: its largest component on a finite side
+    out = jnp.maximum(
+        jnp.max(jnp.where(inf_u, -jnp.inf, adx), axis=-1, initial=-jnp.inf),
+        jnp.max(jnp.where(inf_l, -jnp.inf, -adx), axis=-1, initial=-jnp.inf),
+    )
+    base = (norm > DIVISION_TOL) & (norm > noise)
+
+    def test(e):
+        tol = e * norm
+        return base & (qdx < -tol) & (pdx < tol) & ~(out > tol)
+
+    return tuple(test(e) for e in eps) if isinstance(eps, tuple) else test(eps)
 
 
 def certificate(v: jax.Array, scale: jax.Array) -> jax.Array:

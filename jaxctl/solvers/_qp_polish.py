@@ -14,6 +14,8 @@ singular (degenerate active sets), so it never produces NaN from finite data.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import jax
 import jax.numpy as jnp
 
@@ -104,3 +106,87 @@ def polish_batch(P, q, A, l, u, x, z, y, scaling: Scaling, settings, mask):
         jnp.where(take, r1.dual, r0.dual),
         jnp.where(take, r1.gap, r0.gap),
     )
+
+
+class SharedPolish(NamedTuple):
+    """Matrices of :func:`polish_shared`, computed once per batch with shared ``P``, ``A``.
+
+    Attributes:
+        H: ``(n, n)`` inverse of ``P + delta I``.
+        AH: ``(m, n)`` the product ``A H``.
+        G: ``(m, m)`` the Schur complement ``A H A'`` of all rows.
+    """
+
+    H: jax.Array
+    AH: jax.Array
+    G: jax.Array
+
+
+def shared_polish_setup(P, A, delta) -> SharedPolish:
+    """Factor ``P + delta I`` once for :func:`polish_shared` (NaN entries if it is not PD)."""
+    n = P.shape[0]
+    L = jnp.linalg.cholesky(P + delta * jnp.eye(n, dtype=P.dtype))
+    H = jax.scipy.linalg.cho_solve((L, True), jnp.eye(n, dtype=P.dtype))
+    AH = A @ H
+    return SharedPolish(H, AH, AH @ A.T)
+
+
+def polish_shared(P, q, A, l, u, z, y, sp: SharedPolish, delta, refine, kmax):
+    """Polish a batch with shared ``P`` (n, n), ``A`` (m, n) by a Schur complement in ``y``.
+
+    The regularised KKT system of the module docstring, restricted to the (at most ``kmax``)
+    active rows, is solved as ``(A_a H A_a' + delta I) y_a = A_a H r_x - r_y``,
+    ``x = H (r_x - A_a' y_a)`` with the shared ``H = (P + delta I)^-1``: one ``kmax x kmax``
+    Cholesky factorisation per member instead of an ``(n + m)`` LU. Iterative refinement against
+    ``delta = 0`` follows; the duals are projected on the signs of their active bounds.
+
+    Args:
+        P, A: scaled shared matrices; q ``(B, n)``; l, u, z, y ``(B, m)`` scaled.
+        sp: :func:`shared_polish_setup` of ``P``, ``A``.
+        delta: regularisation; refine: refinement steps; kmax: static row budget.
+
+    Returns:
+        ``(x, z, y, ok)``: polished iterates ``(B, n)``, ``(B, m)``, ``(B, m)`` and ``(B,)``
+        whether the member had at most ``kmax`` active rows and a finite result.
+    """
+    dtype = P.dtype
+    lower, upper = active_set(z, y, l, u)
+    act = lower | upper
+    count = jnp.sum(act, axis=-1)
+    n_b, m = act.shape
+    rows = jnp.arange(n_b)[:, None]
+    # slot of each active row (a scatter: much cheaper than a batched argsort); free slots -> row 0
+    slot = jnp.where(act, jnp.cumsum(act, axis=-1) - 1, kmax)
+    idx = (
+        jnp.zeros((n_b, kmax), jnp.int32)
+        .at[rows, slot]
+        .set(jnp.broadcast_to(jnp.arange(m, dtype=jnp.int32), (n_b, m)), mode="drop")
+    )
+    pm = jnp.arange(kmax) < count[:, None]
+    pf = pm.astype(dtype)
+    bound = jnp.where(upper, u, jnp.where(lower, l, 0.0))
+    b_k = jnp.where(pm, jnp.take_along_axis(bound, idx, axis=-1), 0.0)
+    G_k = jnp.take_along_axis(jnp.take(sp.G, idx, axis=0), idx[:, None, :], axis=2)
+    S = G_k * (pf[:, :, None] * pf[:, None, :]) + jax.vmap(jnp.diag)(delta * pf + (1.0 - pf))
+    Lc = jnp.linalg.cholesky(S)
+
+    def spread(v_k):  # (B, kmax) on the active slots -> (B, m)
+        return jnp.zeros(l.shape, dtype).at[rows, idx].add(jnp.where(pm, v_k, 0.0))
+
+    def solve(r_x, r_y):
+        rhs = jnp.take_along_axis(r_x @ sp.AH.T, idx, axis=-1) - r_y
+        w = jax.scipy.linalg.cho_solve((Lc, True), jnp.where(pm, rhs, 0.0)[..., None])[..., 0]
+        w = jnp.where(pm, w, 0.0)
+        return r_x @ sp.H - spread(w) @ sp.AH, w
+
+    x, y_k = solve(-q, b_k)
+    for _ in range(refine):
+        r_x = -q - x @ P - spread(y_k) @ A
+        r_y = jnp.where(pm, b_k - jnp.take_along_axis(x @ A.T, idx, axis=-1), 0.0)
+        dx, dy = solve(r_x, r_y)
+        x, y_k = x + dx, y_k + dy
+    yp = spread(y_k)
+    yp = jnp.where(upper, jnp.maximum(yp, 0.0), jnp.where(lower, jnp.minimum(yp, 0.0), 0.0))
+    zp = jnp.clip(x @ A.T, l, u)
+    ok = (count <= kmax) & jnp.all(jnp.isfinite(x), axis=-1) & jnp.all(jnp.isfinite(yp), axis=-1)
+    return x, zp, yp, ok

@@ -11,7 +11,7 @@ import numpy as np
 from ._qp_diff import make_diff_core
 from ._qp_types import QPProblem, QPSettings, QPSolution, QPStatus
 
-_KKT_SOLVERS = ("cholesky", "inverse")
+_KKT_SOLVERS = ("auto", "cholesky", "inverse")
 _DEFAULT_SETTINGS = QPSettings()
 
 

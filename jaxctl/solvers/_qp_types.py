@@ -115,9 +115,19 @@ class QPSettings(NamedTuple):
         polish: try to polish the solution by an active-set KKT solve after ADMM.
         polish_delta: regularisation of the polishing KKT system.
         polish_refine_iter: iterative refinement steps of polishing.
-        kkt_solver: ``"cholesky"`` (triangular solves, most accurate) or ``"inverse"`` (explicit
-            inverse of the reduced KKT matrix applied as a matrix product: faster for batches
-            with shared ``P``, ``A`` but less accurate on ill-conditioned problems).
+        kkt_solver: ``"cholesky"`` (triangular solves), ``"inverse"`` (explicit inverse of the
+            reduced KKT matrix, computed from its Cholesky factor whenever rho changes, applied
+            as a matrix product: several times faster for batches with shared ``P``, ``A``, a
+            little less accurate on ill-conditioned problems; the termination test always
+            measures the true residuals) or ``"auto"``: inverse for a shared batch of more than
+            one problem, Cholesky otherwise.
+        early_polish: at every termination check, also polish running problems (an active-set
+            KKT solve, as ``polish``) and stop a problem as soon as its polished point passes the
+            termination test. Reaches tight tolerances in far fewer iterations once the active
+            set is identified; costs one small factorisation per problem and check (on the
+            shared-batch path one ``min(m, n)``-sized Cholesky; problems with more active rows
+            than that are not polished). The status stays an honest SOLVED: the polished point
+            meets the same test as an ADMM iterate.
         shared_batch: under ``jax.vmap`` with unbatched ``P`` and ``A``, solve the batch with one
             scaling, one factorisation and a batch-shared rho (matrix-matrix iterations). If
             False, every member runs its own solver (own rho and factorisation).
@@ -140,7 +150,8 @@ class QPSettings(NamedTuple):
     polish: bool = False
     polish_delta: float = 1e-6
     polish_refine_iter: int = 3
-    kkt_solver: str = "cholesky"
+    kkt_solver: str = "auto"
+    early_polish: bool = False
     shared_batch: bool = True
 
 

@@ -124,3 +124,107 @@ def osqp_solve(P, q, A, l, u, **settings):
     s.setup(sp.csc_matrix(np.triu(P)), q, sp.csc_matrix(A), l, u, verbose=False, **settings)
     r = s.solve()
     return np.asarray(r.x), np.asarray(r.y), r.info.status, r.info.iter
+
+
+def refine_solution(P, q, A, l, u, x, y, act_tol=1e-6, kkt_tol=1e-9):
+    """Exact active-set KKT solve from an accurate solution ``(x, y)`` (e.g. Clarabel's).
+
+    Interior-point solvers stop on a relative duality gap, which bounds the objective error, so on
+    flat cost directions (a small eigenvalue of ``P``) ``x`` is only about ``sqrt(gap / lambda)``
+    accurate: ~1e-3 on the four-tank MPC QPs at ``tol = 1e-10``. Rows within ``act_tol`` of a bound
+    are taken as active, ``[P A_a'; A_a 0] [x; y_a] = [-q; b_a]`` is solved (least squares, so
+    dependent active rows are fine), rows whose multiplier has the wrong sign are dropped, violated
+    rows are added and the solve is repeated (a few active-set steps). The result is returned only
+    if it satisfies the KKT conditions to ``kkt_tol`` (primal feasibility, stationarity, dual
+    signs); otherwise ``(x, y)`` unchanged.
+
+    Returns:
+        ``(x, y, refined)``.
+    """
+    n = q.size
+    Ax = A @ x
+    up = np.isfinite(u) & (u - Ax <= act_tol * (1 + np.abs(np.where(np.isfinite(u), u, 0))))
+    lo = np.isfinite(l) & (Ax - l <= act_tol * (1 + np.abs(np.where(np.isfinite(l), l, 0)))) & ~up
+    eq = np.isfinite(l) & np.isfinite(u) & (l == u)
+    for _ in range(10):
+        idx = np.flatnonzero(up | lo)
+        b = np.where(up, u, l)[idx]
+        k = idx.size
+        K = np.block([[P, A[idx].T], [A[idx], np.zeros((k, k))]])
+        w = np.linalg.lstsq(K, np.concatenate([-q, b]), rcond=None)[0]
+        xr, yr = w[:n], np.zeros(A.shape[0])
+        yr[idx] = w[n:]
+        wrong = (up & ~eq & (yr < -kkt_tol)) | (lo & (yr > kkt_tol))
+        Axr = A @ xr
+        over = ~up & (Axr > u + kkt_tol * (1 + np.abs(Axr)))
+        under = ~lo & ~up & (Axr < l - kkt_tol * (1 + np.abs(Axr)))
+        if not (wrong.any() or over.any() or under.any()):
+            break
+        up, lo = (up & ~wrong) | over, (lo & ~wrong) | under
+    scale = 1.0 + max(np.abs(q).max(), np.abs(P @ xr).max())
+    Axr = A @ xr
+    viol = max(0.0, np.max(Axr - u, initial=0.0), np.max(l - Axr, initial=0.0))
+    stat = np.abs(P @ xr + q + A.T @ yr).max()
+    ok = viol <= kkt_tol * (1 + np.abs(Axr).max()) and stat <= kkt_tol * scale and not wrong.any()
+    if ok:
+        return xr, yr, True
+    return x, y, False
+
+
+def reference_solve(P, q, A, l, u):
+    """Clarabel at tolerance 1e-10 refined by :func:`refine_solution`: ``(x, y, status, refined)``."""
+    x, y, status, _ = clarabel_solve(P, q, A, l, u)
+    if status != "Solved":
+        return x, y, status, False
+    x, y, ok = refine_solution(P, q, A, l, u, x, y)
+    return x, y, status, ok
+
+
+# Four-tank plant of seed 002 (Farina & Scattolini, distributed predictive control), Sec. 5.2: the
+# discrete model printed there (mE-ZOH of Johansson's quadruple tank, h = 1 s, around
+# v = 3 V, h = (12.263, 1.409, 12.783, 1.634) cm); states are level deviations [cm], inputs pump
+# voltage deviations [V].
+FOUR_TANK_A = np.array(
+    [[0.98, 0.0, 0.0, 0.04], [0.0, 0.97, 0.0, 0.0], [0.0, 0.03, 0.99, 0.0], [0.0, 0.0, 0.0, 0.96]]
+)
+FOUR_TANK_B = np.array([[0.08, 0.0], [0.03, 0.0], [0.0, 0.06], [0.0, 0.05]])
+FOUR_TANK_X_MIN = -np.array([12.263, 1.409, 12.783, 1.634])
+FOUR_TANK_X_MAX = FOUR_TANK_X_MIN + 40.0
+FOUR_TANK_U_MAX = 3.0
+
+
+def four_tank_mpc(n_qp=1024, N=20, seed=0):
+    """Condensed MPC QPs of the four-tank plant: ``(P, A, q (B, n), l (B, m), u (B, m))``.
+
+    Decision variables are the inputs ``u_0..u_{N-1}`` (``n = 2N``); the cost is
+    ``sum_k x_k' Q x_k + u_k' R u_k + x_N' P_f x_N`` with ``Q = I``, ``R = 0.01 I`` and ``P_f``
+    from the discrete algebraic Riccati equation; rows are the input boxes ``|u| <= 3 V`` (2N)
+    and the state boxes ``x_min <= x_k <= x_max``, ``k = 1..N`` (4N): ``m = 6N``. Initial states
+    are uniform in ``[x_min, x_min + 20]`` (tank levels 0-20 cm): the inputs saturate on about
+    three quarters of the rows and the lower level bounds of tanks 2 and 4 are active in about
+    8% of the problems (draining them with the opposite pump at -3 V).
+    """
+    import scipy.linalg
+
+    Ad, Bd = FOUR_TANK_A, FOUR_TANK_B
+    nx, nu = Bd.shape
+    Q, R = np.eye(nx), 0.01 * np.eye(nu)
+    Pf = scipy.linalg.solve_discrete_are(Ad, Bd, Q, R)
+    powers = [np.linalg.matrix_power(Ad, k) for k in range(N + 1)]
+    Sx = np.vstack(powers[1:])
+    Su = np.zeros((N * nx, N * nu))
+    for k in range(N):
+        for j in range(k + 1):
+            Su[k * nx : (k + 1) * nx, j * nu : (j + 1) * nu] = powers[k - j] @ Bd
+    Qb = scipy.linalg.block_diag(*([Q] * (N - 1) + [Pf]))
+    P = Su.T @ Qb @ Su + np.kron(np.eye(N), R)
+    P = 0.5 * (P + P.T)
+    A = np.vstack([np.eye(N * nu), Su])
+    rng = np.random.default_rng(seed)
+    x0 = rng.uniform(FOUR_TANK_X_MIN, FOUR_TANK_X_MIN + 20.0, size=(n_qp, nx))
+    free = x0 @ Sx.T  # free response x_1..x_N
+    q = free @ Qb @ Su
+    u_box = np.full((n_qp, N * nu), FOUR_TANK_U_MAX)
+    l = np.hstack([-u_box, np.tile(FOUR_TANK_X_MIN, N) - free])
+    u = np.hstack([u_box, np.tile(FOUR_TANK_X_MAX, N) - free])
+    return P, A, q, l, u
