@@ -8,6 +8,7 @@ from . import controllers as controllers
 from . import filters as filters
 from . import metrics as metrics
 from . import plants as plants
+from . import pose as pose
 from . import signals as signals
 from ._controller import Controller as Controller
 from ._discretize import DiscreteMatrices as DiscreteMatrices

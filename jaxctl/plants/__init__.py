@@ -10,6 +10,9 @@ from ._absorber import GasSweeteningAbsorber as GasSweeteningAbsorber
 from ._building import FourRoomBuilding as FourRoomBuilding
 from ._kiln import KILN_RANGES as KILN_RANGES
 from ._kiln import Kiln as Kiln
+from ._mjx import CARTPOLE_MJCF as CARTPOLE_MJCF
+from ._mjx import MJXPlant as MJXPlant
+from ._mjx import cartpole_mjx as cartpole_mjx
 from ._plasma import PLASMA_U_MAX as PLASMA_U_MAX
 from ._plasma import PLASMA_U_MIN as PLASMA_U_MIN
 from ._plasma import PlasmaSpray as PlasmaSpray
@@ -24,6 +27,7 @@ from ._vehicles import PacejkaTyre as PacejkaTyre
 from ._vehicles import Unicycle as Unicycle
 
 __all__ = [
+    "CARTPOLE_MJCF",
     "CartPole",
     "DynamicBicycle",
     "FlotationTanks",
@@ -33,6 +37,7 @@ __all__ = [
     "KILN_RANGES",
     "Kiln",
     "KinematicBicycle",
+    "MJXPlant",
     "PLASMA_U_MAX",
     "PLASMA_U_MIN",
     "PMSM",
@@ -40,4 +45,5 @@ __all__ = [
     "PlasmaSpray",
     "Quadcopter",
     "Unicycle",
+    "cartpole_mjx",
 ]

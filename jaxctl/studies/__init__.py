@@ -9,4 +9,8 @@ STUDIES: dict[str, tuple[str, str]] = {
         "MR-MRAC vs MRAC/R-MRAC on the plasma spray process (seed 000 ch. 1, Figs. 4-6)",
         "jaxctl.studies.mrmrac:run",
     ),
+    "pose": (
+        "Stereo 3D walking pose: low-rank filters + puppet models (seed 000 ch. 3, Fig. 17)",
+        "jaxctl.studies.pose:run",
+    ),
 }

@@ -1,0 +1,143 @@
+"""Case study C: 3D poses of a walking person from stereo OpenPose keypoints (chapter 3 of seed 000).
+
+The study's recordings are not published, so a synthetic walker with ground truth
+(:func:`jaxctl.pose.walker`: a 1.7 m adult crossing the optical axis at 5 m and returning at 4 m,
+30 fps, Zed2-like camera, 1 px Gaussian noise, occlusion gaps, leg swaps and duplications) is written
+as OpenPose BODY_25 JSON, read back, and reconstructed by :func:`jaxctl.pose.reconstruct`. The table
+is Fig. 17 as numbers: for each stage (raw triangulation, completion, LRF-2D, puppet, moving average,
+LRF-3D, SARF) the mean and median per-joint error against the ground truth, the bone-length
+coefficient of variation, the acceleration error and the reprojection RMSE against the completed
+2D keypoints. Configurations: the study's settings (LRF rank 1) with puppet-II and with puppet-I, and
+puppet-II with LRF rank 6 (chosen: on this walker a rank-1 Hankel model, a single geometric series,
+cannot follow a trajectory that crosses the image and comes back).
+"""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .._report import format_table
+from ..pose import (
+    STAGES,
+    acceleration_error,
+    bone_length_cv,
+    read_stereo,
+    reconstruct,
+    reprojection_rmse,
+    walker,
+    write_openpose,
+    zed2,
+)
+
+CONFIGS: dict[str, dict[str, Any]] = {
+    "puppet-II, study (LRF rank 1)": {},
+    "puppet-I, study (LRF rank 1)": {"model": "puppet1"},
+    "puppet-II, LRF rank 6": {"lrf_rank": 6, "lrf3d_rank": 6},
+}
+
+
+def _metrics(cam, pose, truth, rec, mask) -> dict[str, float]:
+    pose = np.asarray(pose)
+    err = np.linalg.norm(pose - truth, axis=-1)
+    finite = np.all(np.isfinite(pose), -1)
+    ok = finite & mask
+    return {
+        "mpjpe_m": float(np.mean(np.where(finite, err, np.nan)[finite])),
+        "median_m": float(np.median(err[finite])),
+        "bone_cv": float(bone_length_cv(np.where(finite[..., None], pose, 0.0))),
+        "accel_m_s2": float(acceleration_error(np.nan_to_num(pose), truth)),
+        "reproj_px": float(
+            reprojection_rmse(cam, np.nan_to_num(pose, nan=1.0), rec.completed_left, rec.completed_right, ok)
+        ),
+    }
+
+
+def run(
+    frames: int = 210,
+    out: str | Path | None = "jaxctl-out",
+    progress: bool = True,
+    seed: int = 0,
+    noise_px: float = 1.0,
+    configs: dict[str, dict[str, Any]] | None = None,
+) -> dict[str, Any]:
+    """Run the study; returns the figures (and writes ``pose.png`` into ``out`` unless None)."""
+    cam = zed2()
+    w = walker(frames, cam, noise_px=noise_px, seed=seed)
+    with tempfile.TemporaryDirectory() as tmp:
+        root = Path(out) / "pose_json" if out is not None else Path(tmp)
+        nan = lambda uv, c: np.where((c > 0)[..., None], uv, np.nan)  # noqa: E731
+        write_openpose(root / "left", nan(w.uv_left, w.conf_left), w.conf_left)
+        write_openpose(root / "right", nan(w.uv_right, w.conf_right), w.conf_right)
+        kp = read_stereo(root / "left", root / "right")
+    figures: dict[str, Any] = {"frames": frames, "noise_px": noise_px, "configs": {}}
+    traces = {}
+    for name, kw in (configs or CONFIGS).items():
+        start = time.perf_counter()
+        rec = reconstruct(cam, kp.left.uv, kp.right.uv, kp.left.mask, kp.right.mask, **kw)
+        mask = kp.left.mask & kp.right.mask
+        stages = {s: _metrics(cam, rec.stages[s], w.joints, rec, mask) for s in STAGES}
+        figures["configs"][name] = {"stages": stages, "seconds": time.perf_counter() - start}
+        traces[name] = {s: np.asarray(rec.stages[s]) for s in STAGES}
+        if progress:
+            print(f"{name}: {figures['configs'][name]['seconds']:.1f} s", flush=True)
+    figures["table"] = table(figures)
+    if out is not None:
+        figures["plot"] = str(plot(traces, w.joints, Path(out)))
+    return figures
+
+
+def table(figures: dict[str, Any]) -> str:
+    rows = []
+    for name, f in figures["configs"].items():
+        for stage, m in f["stages"].items():
+            rows.append(
+                [name, stage, m["mpjpe_m"], m["median_m"], m["bone_cv"], m["accel_m_s2"], m["reproj_px"]]
+            )
+    headers = ["configuration", "stage", "MPJPE m", "median m", "bone CV", "accel err m/s^2", "reproj px"]
+    title = (
+        f"Stereo walking pose (Fig. 17 as a table): synthetic walker, {figures['frames']} frames, "
+        f"{figures['noise_px']:g} px noise, Zed2-like camera"
+    )
+    return format_table(headers, rows, title)
+
+
+def plot(traces: dict[str, dict[str, np.ndarray]], truth: np.ndarray, out: Path) -> Path:
+    """``pose.png``: top views (x-z) of the shoulders per stage, and the right ankle's depth."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out.mkdir(parents=True, exist_ok=True)
+    names = list(traces)
+    show = ("completed", "puppet", "sarf")
+    fig, axes = plt.subplots(len(names), len(show) + 1, figsize=(16, 3.6 * len(names)), squeeze=False)
+    for i, name in enumerate(names):
+        for j, stage in enumerate(show):
+            ax = axes[i, j]
+            pose = traces[name][stage]
+            for k, c in ((2, "C0"), (5, "C1")):
+                ax.plot(truth[:, k, 0], truth[:, k, 2], color="k", lw=0.8)
+                ax.plot(pose[:, k, 0], pose[:, k, 2], ".", color=c, ms=2)
+            ax.set_ylim(2.5, 6.5)
+            ax.set_title(f"{name}\n{stage}: shoulders (x-z)", fontsize=8)
+            ax.set_xlabel("x [m]")
+            ax.set_ylabel("z [m]")
+        ax = axes[i, -1]
+        ax.plot(truth[:, 11, 2], "k", lw=1, label="truth")
+        for stage in show:
+            ax.plot(traces[name][stage][:, 11, 2], lw=0.8, label=stage)
+        ax.set_ylim(2.5, 6.5)
+        ax.set_xlabel("frame")
+        ax.set_ylabel("right ankle z [m]")
+        ax.legend(fontsize=7)
+    path = out / "pose.png"
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

@@ -1,0 +1,15 @@
+from pathlib import Path
+
+from jaxctl.studies import pose
+
+
+def test_study_runs_end_to_end_small(tmp_path):
+    cfg = {
+        "puppet-I, no filters": {"model": "puppet1", "lrf_rank": None, "lrf3d_rank": None, "sarf_rank": None}
+    }
+    fig = pose.run(frames=30, out=tmp_path, progress=False, configs=cfg)
+    stages = fig["configs"]["puppet-I, no filters"]["stages"]
+    assert stages["puppet"]["mpjpe_m"] < stages["completed"]["mpjpe_m"]
+    assert "MPJPE m" in fig["table"] and "puppet-I, no filters" in fig["table"]
+    assert Path(fig["plot"]).is_file()
+    assert len(list((tmp_path / "pose_json" / "left").glob("*_keypoints.json"))) == 30
