@@ -213,20 +213,42 @@ def run(
     horizon_ms: float = 100.0,
     t_dist_ms: float = 50.0,
     sec42_horizon_ms: float | None = 150.0,
+    sweep: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
-    """Reproduce Fig. 4 (and Figs. 5, 6 unless ``sec42_horizon_ms`` is None) as numbers and plots.
+    """Reproduce Fig. 4 (and Figs. 5, 6 unless ``sec42_horizon_ms`` is None) as numbers and plots, then the
+    dense sweep and gradient tuning of :mod:`jaxctl.studies.mrmrac_sweep`.
 
     Args:
-        out: folder for ``mrmrac_fig4.png`` (and ``mrmrac_fig5.png``, ``mrmrac_fig6.png``); ``None``: none.
-        progress: print a line per stage on stderr.
+        out: folder for ``mrmrac_fig4.png`` (and ``mrmrac_fig5.png``, ``mrmrac_fig6.png``,
+            ``mrmrac_sweep.png``, ``mrmrac_tuning.png``); ``None``: none.
+        progress: print a line per stage (and the sweep's progress bar) on stderr.
         horizon_ms: Fig. 4 run length (ms); ``t_dist_ms``: time of its injection-velocity step.
         sec42_horizon_ms: Section 4.2 run length (ms), or ``None`` to skip it.
+        sweep: keyword arguments of :func:`jaxctl.studies.mrmrac_sweep.run_sweep_and_tuning`
+            (``grid_values``, ``scenarios``, ``horizon_ms``, ``t_dist_ms``, ``tune_steps``,
+            ``tune_scenarios``, ``chunk_size``, ``seed``); ``{}`` or ``None`` runs the defaults, ``False``
+            skips the sweep. Default: Fig. 4's values as a 3 x 3 x 3 grid x 4 scenarios (108 closed loops
+            of 60 ms) and 15 adam steps on 2 scenarios. Measured on the 2-core CPU this library is tested
+            on (float64, December 2026): the whole default ``jaxctl reproduce mrmrac`` took 25 s on a quiet
+            machine (Fig. 4 3.3 s, Sec. 4.2 3.0 s, sweep and tuning 14.9 s, the rest imports and
+            compilation) and up to 74 s while other jobs shared the cores; the dense sweep
+            ``sweep={"grid_values": mrmrac_sweep.FULL_GRID, "scenarios": 8}`` (5 x 5 x 5 x 8 = 1,000
+            closed loops of 6,000 steps) took 12.8 s by itself (about 3 s of it compilation).
+
+    Raises:
+        ValueError: when float64 is off (the study refuses float32, see
+            :func:`jaxctl.studies.mrmrac_sweep.require_float64`).
 
     Returns:
         Figures: ``"fig4"`` (one row per configuration), ``"claims"`` (claim, measured, holds),
-        ``"eq15"``, ``"sec42"``, ``"table"`` (text) and plot paths.
+        ``"eq15"``, ``"sec42"``, ``"sweep"``, ``"best_grid_point"``, ``"tuning"``, ``"table"`` (text) and
+        plot paths.
     """
     import sys
+
+    from .mrmrac_sweep import require_float64
+
+    require_float64()
 
     def say(msg):
         if progress:
@@ -340,10 +362,23 @@ def run(
             {"claim": "Fig. 6: commanded inputs inside the limits", "measured": "yes" if in6 else "no",
              "holds": in6},
         ]  # fmt: skip
+    sweep_table = ""
+    if sweep is not False:
+        from . import mrmrac_sweep
+
+        t0 = time.perf_counter()
+        part = mrmrac_sweep.run_sweep_and_tuning(out, progress, **(sweep or {}))
+        say(f"sweep and tuning in {time.perf_counter() - t0:.1f} s")
+        figures["claims"] += part.pop("claims")
+        sweep_table = "\n\n" + part.pop("table")
+        sweep_plots = part.pop("plots", [])
+        figures.update(part)
     figures["seconds"] = time.perf_counter() - start
-    figures["table"] = table(figures)
+    figures["table"] = table(figures) + sweep_table
     if out is not None:
         figures["plots"] = [str(p) for p in plot(traces, Path(out))]
+        if sweep is not False:
+            figures["plots"] += sweep_plots
     return figures
 
 

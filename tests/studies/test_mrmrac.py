@@ -1,5 +1,7 @@
 """Case study A (MR-MRAC, plasma spray): a reduced run of jaxctl.studies.mrmrac and the claims that hold."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -9,7 +11,16 @@ from jaxctl.studies import mrmrac
 @pytest.fixture(scope="module")
 def figures(tmp_path_factory):
     out = tmp_path_factory.mktemp("mrmrac")
-    return mrmrac.run(out=out, progress=False, horizon_ms=60.0, t_dist_ms=30.0, sec42_horizon_ms=100.0)
+    sweep = {  # a reduced sweep and tuning (see tests/studies/test_mrmrac_sweep.py for the parts)
+        "grid_values": {"gamma": (5.0, 20.0), "sigma": (1e4, 1e8), "lam": (1e-4, 1.0)},
+        "scenarios": 2,
+        "horizon_ms": 40.0,
+        "t_dist_ms": 20.0,
+        "tune_steps": 4,
+    }
+    return mrmrac.run(
+        out=out, progress=False, horizon_ms=60.0, t_dist_ms=30.0, sec42_horizon_ms=100.0, sweep=sweep
+    )
 
 
 def _claims(figures):
@@ -48,4 +59,21 @@ def test_sec42_and_outputs(figures):
     assert claims["Fig. 6: MR-MRAC attenuates combined disturbances (max error < open-loop shift)"]["holds"]
     assert len(figures["sec42"]["fig5"]) == 4
     assert "Claims" in figures["table"]
-    assert len(figures["plots"]) == 3
+    assert len(figures["plots"]) == 5
+    assert all(Path(p).stat().st_size > 1000 for p in figures["plots"])
+
+
+def test_sweep_and_tuning(figures):
+    claims = _claims(figures)
+    assert claims["Tuning (adam on log gamma, sigma, lambda) lowers the cost from its start"]["holds"]
+    tuning = figures["tuning"]
+    assert tuning["best"]["cost"] < tuning["start"]["cost"]
+    assert len(tuning["history"]) == 5 and all(np.isfinite(h["cost"]) for h in tuning["history"])
+    sweep = figures["sweep"]
+    assert sweep["closed_loops"] == 16
+    hf = np.asarray(sweep["mean_over_scenarios"]["hf"])
+    assert hf.shape == (2, 2, 2) and np.all(hf[1] > hf[0])  # more HF energy at the larger gamma
+    best = figures["best_grid_point"]
+    cost = np.asarray(sweep["mean_over_scenarios"]["cost"])
+    assert best["cost"] == pytest.approx(cost.min())  # tune_scenarios = scenarios = 2 here
+    assert "Dense sweep: 16 closed loops" in figures["table"]

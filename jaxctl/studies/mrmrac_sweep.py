@@ -1,0 +1,429 @@
+"""Case study A, part 2: dense parameter sweeps and gradient tuning of MR-MRAC (plasma spray).
+
+Builds on :mod:`jaxctl.studies.mrmrac` (plant, start, reference model, disturbance model, metrics) and
+runs the MR-MRAC family (eq. 13 with the filter of eq. 10, ``Lambda = gamma * diag(1e-8, 1e-10, 1e-9)``
+of eq. 32) over
+
+- a **grid** ``gamma x sigma x lambda x scenarios`` through :func:`jaxctl.sweep` (chunked, progress bar);
+- **disturbance scenarios**: scenario 0 is Fig. 4's +100 cm/s injection-velocity step at ``t_dist``;
+  scenario ``i >= 1`` is a smooth random disturbance (:func:`jaxctl.signals.smooth_random` from the key
+  ``fold_in(key(seed), i)``) of the injection velocity (bounded by ``RANDOM_INJECTION`` cm/s) and of the
+  arc voltage (bounded by ``RANDOM_ARC`` V), both with frequencies up to ``RANDOM_BANDWIDTH`` rad/ms,
+  switched on at ``t_dist`` (the companion papers' disturbances are sines near 0.5 rad/ms).
+
+Metrics of one closed loop (``horizon_ms`` long, targets ``R_DES``; choices, as in the study module):
+
+- ``settle_ms``: time after which ``|y - y_des|`` stays inside ``BAND`` before ``t_dist`` (``inf``: not
+  settled by ``t_dist``);
+- ``sse``: steady-state error, mean ``|y - y_des|`` over the last 10 % in units of ``BAND``, worst channel;
+- ``hf``: oscillation index, :func:`jaxctl.studies.mrmrac.hf_energy` (range-scaled input energy above
+  ``HF_CUTOFF`` = 2 rad/ms);
+- ``cost``: the closed-loop cost the tuner minimises, ``J = IAE(e) / (horizon BAND) + OSC_WEIGHT * hf``
+  with ``e = y - y_m`` the model-following error of the law (eq. 13), per channel in units of ``BAND``
+  and summed over the two channels (so ``J = 1`` is an average error of one band), and
+  ``OSC_WEIGHT = 1e5`` (MRAC at ``gamma = 20`` chatters with ``hf ~ 1e-5``, which then costs as much as
+  one band of average error).
+
+Gradient tuning (:func:`tune`) runs optax's adam on ``theta = (ln gamma, ln sigma, ln lambda)`` against the
+mean cost over a batch of scenarios (``jax.vmap`` inside the loss, ``jax.grad`` through
+:func:`jaxctl.simulate`), with gradient-norm clipping and ``theta`` projected onto ``TUNE_BOX`` after each
+step (the box keeps RK4 stable: ``dt * sigma * gamma * 1e-8 <= 0.5``).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import time
+from pathlib import Path
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .. import metrics, signals
+from .._report import format_table
+from .._sweep import grid, sweep
+from . import mrmrac as M
+
+RANDOM_INJECTION = 100.0  # cm/s, bound of the random injection-velocity disturbance
+RANDOM_ARC = 2.0  # V, bound of the random arc-voltage disturbance
+RANDOM_BANDWIDTH = 1.0  # rad/ms
+OSC_WEIGHT = 1e5  # cost per unit of hf energy
+
+#: Default grid: Fig. 4's values as a full factorial (27 points).
+DEFAULT_GRID = {"gamma": (1.0, 5.0, 20.0), "sigma": (1e4, 1e6, 1e8), "lam": (1e-4, 1e-2, 1.0)}
+#: Dense grid: 5 log-spaced values per axis (125 points; with 8 scenarios, 1,000 closed loops).
+FULL_GRID = {
+    "gamma": tuple(np.geomspace(1.0, 40.0, 5)),
+    "sigma": tuple(np.geomspace(1e4, 1e8, 5)),
+    "lam": tuple(np.geomspace(1e-4, 1.0, 5)),
+}
+#: Box for ``(gamma, sigma, lambda)`` during tuning.
+TUNE_BOX = ((0.5, 50.0), (1e3, 1e8), (1e-5, 10.0))
+
+
+def require_float64() -> None:
+    """Raise ``ValueError`` unless float64 is on: this study refuses float32 (see the message)."""
+    if not jax.config.jax_enable_x64:
+        raise ValueError(
+            "the MR-MRAC plasma-spray study needs float64 (jax.config.update('jax_enable_x64', True)): "
+            "its gains (~1e-4..1e-1) change by ~1e-9 per 0.01 ms sample next to outputs of ~1e3, and in "
+            "float32 the closed loop stays finite but after 50 ms its gains K, K_f are off by up to 200 % "
+            "and its outputs by ~1.5 % (relative to float64, measured by benchmarks/mrac.py)"
+        )
+
+
+def scenario_disturbance(plant, index, t_dist: float, seed: int = 0):
+    """``d(t) (2,)`` of scenario ``index`` (traceable int): 0 the injection step, else smooth random."""
+    key = jax.random.fold_in(jax.random.key(seed), index)
+    rnd = signals.smooth_random(
+        key, 2, jnp.array([RANDOM_INJECTION, RANDOM_ARC]), RANDOM_BANDWIDTH, start=t_dist
+    )
+    is_step = jnp.asarray(index) == 0
+    w_step = jnp.where(is_step, 1.0, 0.0)
+    step = signals.step(t_dist, M.INJECTION_STEP)
+
+    def injection(t):
+        return w_step * step(t) + (1.0 - w_step) * rnd(t)[:1]
+
+    def arc(t):
+        return (1.0 - w_step) * rnd(t)[1:]
+
+    return M.disturbance(plant, injection=injection, arc=arc)
+
+
+@functools.lru_cache(maxsize=8)
+def closed_loop_metrics(horizon_ms: float, t_dist_ms: float, seed: int = 0):
+    """``f(member) -> metrics`` for one closed loop, ``member = {"theta": (3,), "scenario": int}`` with
+    ``theta = (ln gamma, ln sigma, ln lambda)``. Cached, so :func:`jaxctl.sweep` reuses its compilation."""
+    plant, y0 = M.plant_and_start()
+    steps = int(round(horizon_ms / M.DT))
+    k0 = int(round(t_dist_ms / M.DT))
+    ref = signals.constant(M.R_DES)
+    band = jnp.asarray(M.BAND)
+
+    def f(member):
+        gamma, sigma, lam = jnp.exp(member["theta"])
+        dist = scenario_disturbance(plant, member["scenario"], t_dist_ms, seed)
+        traj = M.closed_loop(plant, y0, gamma * jnp.asarray(M.LAMBDA_41), sigma, lam, ref, dist, steps)
+        cs = traj.controller_state
+        err = traj.y - jnp.asarray(M.R_DES[:2])
+        hf = M.hf_energy(cs.u)
+        iae = jnp.sum(metrics.iae(cs.e, M.DT) / band) / horizon_ms
+        return {
+            "cost": iae + OSC_WEIGHT * hf,
+            "iae": iae,
+            "hf": hf,
+            "sse": jnp.max(metrics.steady_state_error(err, 0.1) / band),
+            "settle_ms": M.rejection_time(err[:k0], 0.0),
+        }
+
+    return f
+
+
+def log_theta(gamma, sigma, lam) -> np.ndarray:
+    """``(..., 3)`` array of ``(ln gamma, ln sigma, ln lambda)``."""
+    return np.log(np.stack(np.broadcast_arrays(gamma, sigma, lam), axis=-1).astype(float))
+
+
+def dense_sweep(
+    grid_values: dict[str, Any] | None = None,
+    scenarios: int = 4,
+    *,
+    horizon_ms: float = 60.0,
+    t_dist_ms: float = 30.0,
+    seed: int = 0,
+    chunk_size: int = 256,
+    progress: bool = True,
+) -> dict[str, Any]:
+    """All of ``gamma x sigma x lambda x scenarios`` through :func:`jaxctl.sweep`.
+
+    Args:
+        grid_values: ``{"gamma": ..., "sigma": ..., "lam": ...}`` sequences (default :data:`DEFAULT_GRID`;
+            :data:`FULL_GRID` with ``scenarios=8`` is 1,000 closed loops).
+        scenarios: disturbance scenarios per grid point (0 the step, the rest smooth random).
+        horizon_ms, t_dist_ms: run length and disturbance start (ms).
+        seed: seed of the random scenarios.
+        chunk_size: closed loops per compiled chunk.
+        progress: progress bar on stderr.
+
+    Returns:
+        ``{"axes": {name: values}, "metrics": {name: (n_gamma, n_sigma, n_lam, scenarios) array},
+        "closed_loops": int, "seconds": float}``.
+    """
+    require_float64()
+    axes = {k: np.asarray(v, float) for k, v in (grid_values or DEFAULT_GRID).items()}
+    if set(axes) != {"gamma", "sigma", "lam"} or any(np.any(v <= 0) for v in axes.values()):
+        raise ValueError("grid_values needs positive 'gamma', 'sigma' and 'lam' sequences")
+    if scenarios < 1:
+        raise ValueError(f"scenarios must be >= 1, got {scenarios}")
+    g = grid(gamma=axes["gamma"], sigma=axes["sigma"], lam=axes["lam"], scenario=np.arange(scenarios))
+    batch = {"theta": log_theta(g["gamma"], g["sigma"], g["lam"]), "scenario": g["scenario"]}
+    fn = closed_loop_metrics(float(horizon_ms), float(t_dist_ms), int(seed))
+    start = time.perf_counter()
+    out = sweep(fn, batch, chunk_size=chunk_size, progress=progress, label="[mrmrac] sweep")
+    shape = tuple(len(axes[k]) for k in ("gamma", "sigma", "lam")) + (scenarios,)
+    return {
+        "axes": {k: v.tolist() for k, v in axes.items()},
+        "metrics": {k: np.asarray(v).reshape(shape) for k, v in out.items()},
+        "closed_loops": int(np.prod(shape)),
+        "seconds": time.perf_counter() - start,
+        "horizon_ms": horizon_ms,
+        "t_dist_ms": t_dist_ms,
+    }
+
+
+def best_grid_point(result: dict[str, Any]) -> dict[str, Any]:
+    """The grid point of least mean cost over the scenarios, with its metrics."""
+    cost = result["metrics"]["cost"].mean(axis=-1)
+    i, j, k = np.unravel_index(int(np.nanargmin(np.where(np.isfinite(cost), cost, np.nan))), cost.shape)
+    ax = result["axes"]
+    point = {"gamma": ax["gamma"][i], "sigma": ax["sigma"][j], "lam": ax["lam"][k]}
+    return point | {name: float(v[i, j, k].mean()) for name, v in result["metrics"].items()}
+
+
+@functools.lru_cache(maxsize=8)
+def _loss_and_grad(horizon_ms: float, t_dist_ms: float, seed: int, scenarios: int):
+    f = closed_loop_metrics(horizon_ms, t_dist_ms, seed)
+    index = jnp.arange(scenarios)
+
+    def loss(theta):
+        out = jax.vmap(lambda i: f({"theta": theta, "scenario": i}))(index)
+        return jnp.mean(out["cost"]), jax.tree.map(jnp.mean, out)
+
+    return jax.jit(jax.value_and_grad(loss, has_aux=True))
+
+
+def tune(
+    start=(5.0, 1e6, 1e-2),
+    *,
+    scenarios: int = 2,
+    steps: int = 15,
+    learning_rate: float = 0.3,
+    horizon_ms: float = 60.0,
+    t_dist_ms: float = 30.0,
+    seed: int = 0,
+    progress: bool = True,
+) -> dict[str, Any]:
+    """Adam on ``(ln gamma, ln sigma, ln lambda)`` against the mean cost over ``scenarios`` scenarios.
+
+    The scenarios are the first ``scenarios`` of :func:`dense_sweep`'s (same seed), so the result compares
+    directly with :func:`best_grid_point`. Gradients are clipped to norm 1 and ``theta`` is projected onto
+    :data:`TUNE_BOX` after every step; the best iterate (lowest cost seen) is returned.
+
+    Returns:
+        ``{"start": {...}, "best": {...}, "history": [{"gamma", "sigma", "lam", "cost", ...}], "seconds"}``
+        where ``start`` / ``best`` hold ``gamma, sigma, lam`` and the batch-mean metrics.
+    """
+    import sys
+
+    import optax
+
+    require_float64()
+    vg = _loss_and_grad(float(horizon_ms), float(t_dist_ms), int(seed), int(scenarios))
+    lo = np.log([b[0] for b in TUNE_BOX])
+    hi = np.log([b[1] for b in TUNE_BOX])
+    theta = jnp.clip(jnp.asarray(log_theta(*start)), lo, hi)
+    opt = optax.chain(optax.clip_by_global_norm(1.0), optax.adam(learning_rate))
+    state = opt.init(theta)
+    history = []
+    t0 = time.perf_counter()
+    for it in range(steps + 1):
+        (cost, aux), grad = vg(theta)
+        g, s, lm = np.exp(np.asarray(theta)).tolist()
+        history.append({"gamma": g, "sigma": s, "lam": lm} | {k: float(v) for k, v in aux.items()})
+        if progress:
+            print(f"\r[mrmrac] tune {it}/{steps}: cost {float(cost):.4g}", end="", file=sys.stderr)
+        if it == steps or not np.all(np.isfinite(np.asarray(grad))):
+            break
+        with jax.numpy_dtype_promotion("standard"):  # optax's bias correction mixes float ** int32
+            updates, state = opt.update(grad, state, theta)
+        theta = jnp.clip(optax.apply_updates(theta, updates), lo, hi)
+    if progress:
+        print(file=sys.stderr)
+    finite = [h for h in history if math.isfinite(h["cost"])]
+    return {
+        "start": history[0],
+        "best": min(finite, key=lambda h: h["cost"]) if finite else history[0],
+        "history": history,
+        "seconds": time.perf_counter() - t0,
+        "scenarios": scenarios,
+    }
+
+
+def summary_table(result: dict[str, Any], tuned: dict[str, Any] | None, best: dict[str, Any]) -> str:
+    """Best grid point vs the gradient-tuned point (same cost, same scenarios) as text."""
+    head = ["point", "gamma", "sigma", "lambda", "cost", "IAE/band", "HF energy", "SSE x band", "settle ms"]
+    rows = [["best grid point", best["gamma"], best["sigma"], best["lam"], best["cost"], best["iae"],
+             best["hf"], best["sse"], best["settle_ms"]]]  # fmt: skip
+    if tuned is not None:
+        for name in ("start", "best"):
+            h = tuned[name]
+            rows.append([f"adam {name}", h["gamma"], h["sigma"], h["lam"], h["cost"], h["iae"], h["hf"],
+                         h["sse"], h["settle_ms"]])  # fmt: skip
+    m = result["metrics"]["cost"]
+    title = (
+        f"Dense sweep: {result['closed_loops']} closed loops ({'x'.join(map(str, m.shape))} gamma x sigma x "
+        f"lambda x scenarios, {result['horizon_ms']:g} ms) in {result['seconds']:.1f} s; "
+        "cost = IAE/band + 1e5 HF; rows: mean over the tuning scenarios"
+    )
+    return format_table(head, rows, title)
+
+
+def plot_heatmaps(result: dict[str, Any], out: Path, tuned: dict[str, Any] | None = None) -> Path:
+    """``mrmrac_sweep.png``: heat maps (gamma x sigma, one column per lambda) of settling time, SSE, HF
+    energy and cost, each the mean over scenarios (settling: the worst); the tuned point is marked."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ax_vals, met = result["axes"], result["metrics"]
+    panels = [
+        ("settle ms (before t_dist)", np.max(met["settle_ms"], axis=-1), False),
+        ("log10 SSE [x band]", np.log10(np.mean(met["sse"], axis=-1)), False),
+        ("log10 HF energy (oscillation)", np.log10(np.mean(met["hf"], axis=-1)), False),
+        ("log10 cost", np.log10(np.mean(met["cost"], axis=-1)), True),
+    ]
+    n_lam = len(ax_vals["lam"])
+    fig, axes = plt.subplots(len(panels), n_lam, figsize=(3.2 * n_lam + 1, 2.8 * len(panels)), squeeze=False)
+    for row, (name, data, mark) in enumerate(panels):
+        finite = data[np.isfinite(data)]
+        vmin, vmax = (finite.min(), finite.max()) if finite.size else (0, 1)
+        for col in range(n_lam):
+            a = axes[row, col]
+            img = np.where(np.isfinite(data[:, :, col]), data[:, :, col], np.nan)
+            im = a.imshow(img, origin="lower", aspect="auto", vmin=vmin, vmax=vmax, cmap="viridis")
+            a.set_facecolor("0.8")  # grey: inf (not settled before t_dist)
+            a.set_xticks(range(len(ax_vals["sigma"])), [f"{s:.0e}" for s in ax_vals["sigma"]], fontsize=7)
+            a.set_yticks(range(len(ax_vals["gamma"])), [f"{g:.3g}" for g in ax_vals["gamma"]], fontsize=7)
+            if len(ax_vals["gamma"]) * len(ax_vals["sigma"]) <= 36:
+                for i in range(img.shape[0]):
+                    for j in range(img.shape[1]):
+                        nan = bool(np.isnan(img[i, j]))
+                        a.text(j, i, "inf" if nan else f"{img[i, j]:.3g}", ha="center", va="center",
+                               fontsize=6, color="k" if nan else "w")  # fmt: skip
+            if row == 0:
+                a.set_title(f"lambda = {ax_vals['lam'][col]:.2g}", fontsize=9)
+            if col == 0:
+                a.set_ylabel(f"{name}\ngamma", fontsize=8)
+            if row == len(panels) - 1:
+                a.set_xlabel("sigma", fontsize=8)
+            if (
+                mark
+                and tuned is not None
+                and col == int(np.argmin(np.abs(np.log(ax_vals["lam"]) - np.log(tuned["best"]["lam"]))))
+            ):
+                lg, ls = np.log(ax_vals["gamma"]), np.log(ax_vals["sigma"])
+                x = np.interp(np.log(tuned["best"]["sigma"]), ls, np.arange(len(ls)))
+                y = np.interp(np.log(tuned["best"]["gamma"]), lg, np.arange(len(lg)))
+                a.plot(x, y, "r*", ms=12, label="adam")
+                a.legend(fontsize=7, loc="upper left")
+        fig.colorbar(im, ax=axes[row].tolist(), shrink=0.8)
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "mrmrac_sweep.png"
+    fig.savefig(path, dpi=100, bbox_inches="tight")
+    plt.close(fig)
+    return path
+
+
+def plot_tuning(tuned: dict[str, Any], best: dict[str, Any], out: Path) -> Path:
+    """``mrmrac_tuning.png``: cost and parameters along the adam iterations vs the best grid point."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    h = tuned["history"]
+    it = np.arange(len(h))
+    fig, axes = plt.subplots(1, 4, figsize=(15, 3.2))
+    for a, key, log in zip(axes, ("cost", "gamma", "sigma", "lam"), (True, True, True, True)):
+        a.plot(it, [x[key] for x in h], "o-", ms=3, label="adam")
+        a.axhline(best[key], color="k", ls="--", label="best grid point")
+        a.set_title(key)
+        a.set_xlabel("iteration")
+        if log:
+            a.set_yscale("log")
+        a.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "mrmrac_tuning.png"
+    fig.savefig(path, dpi=100, bbox_inches="tight")
+    plt.close(fig)
+    return path
+
+
+def run_sweep_and_tuning(
+    out: Path | None,
+    progress: bool = True,
+    *,
+    grid_values: dict[str, Any] | None = None,
+    scenarios: int = 4,
+    horizon_ms: float = 60.0,
+    t_dist_ms: float = 30.0,
+    tune_steps: int | None = 15,
+    tune_scenarios: int | None = None,
+    tune_start=(5.0, 1e6, 1e-2),
+    chunk_size: int = 256,
+    seed: int = 0,
+) -> dict[str, Any]:
+    """The sweep, the best grid point, the adam-tuned point, their claims, table and plots.
+
+    ``tune_scenarios`` defaults to ``min(scenarios, 2)`` (the step and one random scenario); the best
+    grid point is then re-ranked on those same scenarios, so both sides of the comparison see the same
+    cost. ``tune_steps=None`` skips tuning.
+    """
+    n_tune = min(scenarios, 2) if tune_scenarios is None else int(tune_scenarios)
+    if not 1 <= n_tune <= scenarios:
+        raise ValueError(f"tune_scenarios ({n_tune}) must be in 1..scenarios ({scenarios})")
+    res = dense_sweep(grid_values, scenarios, horizon_ms=horizon_ms, t_dist_ms=t_dist_ms, seed=seed,
+                      chunk_size=chunk_size, progress=progress)  # fmt: skip
+    sub = res | {"metrics": {k: v[..., :n_tune] for k, v in res["metrics"].items()}}
+    best = best_grid_point(sub)
+    tuned = None
+    if tune_steps is not None:
+        tuned = tune(tune_start, scenarios=n_tune, steps=tune_steps, horizon_ms=horizon_ms,
+                     t_dist_ms=t_dist_ms, seed=seed, progress=progress)  # fmt: skip
+    m = res["metrics"]
+    hf, sse = m["hf"].mean(axis=-1), m["sse"].mean(axis=-1)
+    claims = [
+        {"claim": "Sweep: HF energy grows with gamma at the smallest sigma and lambda (MRAC-like), "
+                  "mean over scenarios",
+         "measured": " < ".join(f"{v:.3g}" for v in hf[:, 0, 0]),
+         "holds": bool(np.all(np.diff(hf[:, 0, 0]) > 0))},
+        {"claim": "Sweep: at the largest sigma, SSE at the largest lambda < at the smallest, every gamma",
+         "measured": ", ".join(f"{a:.3g} -> {b:.3g}" for a, b in zip(sse[:, -1, 0], sse[:, -1, -1]))
+         + " (x band)", "holds": bool(np.all(sse[:, -1, -1] < sse[:, -1, 0]))},
+    ]  # fmt: skip
+    figures: dict[str, Any] = {
+        "sweep": {
+            "axes": res["axes"],
+            "scenarios": scenarios,
+            "closed_loops": res["closed_loops"],
+            "horizon_ms": horizon_ms,
+            "t_dist_ms": t_dist_ms,
+            "seconds": res["seconds"],
+            "mean_over_scenarios": {k: v.mean(axis=-1).tolist() for k, v in m.items() if k != "settle_ms"},
+            "settle_ms_worst": m["settle_ms"].max(axis=-1).tolist(),
+        },
+        "best_grid_point": best,
+        "tune_scenarios": n_tune,
+    }
+    if tuned is not None:
+        figures["tuning"] = {k: tuned[k] for k in ("start", "best", "history", "seconds")}
+        s0, s1 = tuned["start"]["cost"], tuned["best"]["cost"]
+        claims += [
+            {"claim": "Tuning (adam on log gamma, sigma, lambda) lowers the cost from its start",
+             "measured": f"{s0:.4g} -> {s1:.4g} in {len(tuned['history']) - 1} steps", "holds": s1 < s0},
+            {"claim": "Tuned point at least as good as the best grid point (same cost, same scenarios)",
+             "measured": f"{s1:.4g} vs {best['cost']:.4g}", "holds": s1 <= best["cost"]},
+        ]  # fmt: skip
+    figures["claims"] = claims
+    figures["table"] = summary_table(sub | {"metrics": m, "seconds": res["seconds"]}, tuned, best)
+    if out is not None:
+        figures["plots"] = [str(plot_heatmaps(res, Path(out), tuned))]
+        if tuned is not None:
+            figures["plots"].append(str(plot_tuning(tuned, best, Path(out))))
+    return figures
