@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from pathlib import Path
 
 import jax
 
@@ -26,6 +27,9 @@ import numpy as np  # noqa: E402
 
 from jaxctl._report import dumps, format_table, median_time  # noqa: E402
 from jaxctl.filters import hankel_lowrank  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "filters"))
+from cadzow_reference import cadzow_numpy  # noqa: E402
 
 LENGTH, WINDOW, ITERS = 300, 12, 20
 
@@ -41,22 +45,6 @@ def trajectories(n: int, rank: int, seed: int = 0) -> np.ndarray:
         freq, phase = rng.uniform(0.05, 0.5, (n, 1)), rng.uniform(0, 2 * np.pi, (n, 1))
         clean = np.exp(-decay * t) * np.cos(freq * t + phase)
     return clean + 0.2 * rng.standard_normal((n, LENGTH))
-
-
-def cadzow_numpy(x: np.ndarray, window: int, rank: int, iters: int) -> np.ndarray:
-    """Plain NumPy Cadzow on one series ``(L,)``: SVD truncation + anti-diagonal averaging."""
-    L = x.shape[0]
-    K = L - window + 1
-    idx = np.arange(K)[:, None] + np.arange(window)[None, :]
-    counts = np.convolve(np.ones(K), np.ones(window))
-    for _ in range(iters):
-        U, s, Vt = np.linalg.svd(x[idx], full_matrices=False)
-        Hr = (U[:, :rank] * s[:rank]) @ Vt[:rank]
-        out = np.zeros(L)
-        for j in range(window):
-            out[j : j + K] += Hr[:, j]
-        x = out / counts
-    return x
 
 
 def main(argv=None) -> int:

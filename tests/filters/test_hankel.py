@@ -4,28 +4,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from cadzow_reference import cadzow_numpy
 from helpers import TraceCounter, central_difference
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from jaxctl.filters import LowRankStatus, _hankel, hankel, hankel_average, hankel_lowrank
-
-
-def cadzow_numpy(x, window, rank, iters):
-    """Reference: SVD truncation of the Hankel matrix and anti-diagonal averaging, ``iters`` times."""
-    x = np.asarray(x, float)
-    L = x.shape[0]
-    K = L - window + 1
-    idx = np.arange(K)[:, None] + np.arange(window)[None, :]
-    counts = np.convolve(np.ones(K), np.ones(window))
-    for _ in range(iters):
-        U, s, Vt = np.linalg.svd(x[idx], full_matrices=False)
-        Hr = (U[:, :rank] * s[:rank]) @ Vt[:rank]
-        out = np.zeros(L)
-        for j in range(window):
-            out[j : j + K] += Hr[:, j]
-        x = out / counts
-    return x
 
 
 def damped(L, params):
