@@ -11,7 +11,9 @@ Workloads:
   (c) the 36 small Maros-Meszaros problems of ../shared/qp/maros_meszaros (eps 1e-6).
 
 Solvers: jaxctl (``jax.vmap(solve_qp)``; per problem for (c)), OSQP 1.1 (Python loop, warm
-started through ``update``), Clarabel (Python loop). Times are per QP after compilation, median of
+started through ``update``), Clarabel (Python loop); for (a) also, where installed, qpax and
+jaxopt ``BoxOSQP`` (``jax.vmap`` over the batch, float64; a note is printed and the rows are
+skipped when a package is absent). Times are per QP after compilation, median of
 repeats; deviations are max |x - x_ref|. For (a) x_ref is Clarabel at tolerance 1e-10 refined
 by an exact active-set KKT solve (``qp_data.reference_solve``): Clarabel alone is only ~1e-3
 accurate in x there (its gap test bounds the objective error, and P has eigenvalues down to 0.012),
@@ -41,11 +43,14 @@ import qp_data  # noqa: E402
 
 from jaxctl.solvers import QPProblem, QPSettings, QPStatus, solve_qp  # noqa: E402
 
-for _missing in ("qpax", "jaxopt"):
+
+def _optional(name):
+    """Import an optional baseline package, or print a note and return None."""
     try:
-        __import__(_missing)
+        return __import__(name)
     except ImportError:
-        print(f"note: {_missing} is not installed; skipped", file=sys.stderr)
+        print(f"note: {name} is not installed; its rows are skipped", file=sys.stderr)
+        return None
 
 
 def _median_time(fn, repeats):
@@ -97,6 +102,55 @@ def _clarabel_loop(problems, repeats):
     return _median_time(run, repeats) / len(problems), run()
 
 
+def _jax_rows(P, q, A, l, u, x_ref, repeats):
+    """Rows for the optional JAX QP baselines (vmap over the batch, float64), where installed.
+
+    qpax (primal-dual interior point) takes ``Gx <= h``: ``G = [A; -A]``, ``h = [u; -l]`` (all
+    bounds of set (a) are finite), no equality rows; its stop test is the inf-norm of the unscaled
+    KKT residual (default ``solver_tol`` 1e-5, ``max_iter`` 30). jaxopt ``BoxOSQP`` takes
+    ``l <= Ax <= u`` directly; success is ``state.status == BoxOSQP.SOLVED``.
+    """
+    n_qp = q.shape[0]
+    rows = []
+    f8 = lambda v: jnp.asarray(v, jnp.float64)  # noqa: E731
+
+    def timed(name, f, args, get, repeats=repeats):
+        out = jax.block_until_ready(f(*args))
+        t = _median_time(lambda: jax.block_until_ready(f(*args)), repeats) / n_qp
+        x, it, ok = (np.asarray(v) for v in get(out))
+        dev = float(np.abs(x.astype(np.float64) - x_ref).max())
+        row = _row("a", name, t, float(np.mean(it)), float(np.mean(ok)), dev)
+        rows.append(row | {"max_iter": int(it.max())})
+
+    qpax = _optional("qpax")
+    if qpax is not None:
+        n = P.shape[0]
+        G, h = np.vstack([A, -A]), np.hstack([u, -l])
+        for name, kw in {
+            "qpax vmap f64 tol 1e-5 (default)": {},
+            "qpax vmap f64 tol 1e-6": dict(solver_tol=1e-6),
+            # 1e-7 and below are never met (the residual stalls), so this runs all 30 iterations
+            "qpax vmap f64 tol 1e-8 (runs max_iter 30)": dict(solver_tol=1e-8),
+        }.items():
+            f = jax.jit(jax.vmap(lambda qi, hi, kw=kw: qpax.solve_qp(
+                f8(P), qi, jnp.zeros((0, n)), jnp.zeros(0), f8(G), hi, **kw)))  # fmt: skip
+            timed(name, f, (f8(q), f8(h)), lambda o: (o[0], o[5], o[4] == 1))
+    jaxopt = _optional("jaxopt")
+    if jaxopt is not None:
+        osqp_j = jaxopt.BoxOSQP(tol=1e-5, jit=True)
+
+        def run_j(qi, li, ui):
+            return osqp_j.run(params_obj=(f8(P), qi), params_eq=f8(A), params_ineq=(li, ui))
+
+        # About 9% of these QPs hit maxiter 4000 and vmap runs the whole batch that long (minutes
+        # per call on 2 cores), so this row is timed once after the compiling call.
+        f = jax.jit(jax.vmap(run_j))
+        timed("jaxopt BoxOSQP vmap f64 tol 1e-5", f, (f8(q), f8(l), f8(u)),
+              lambda o: (o.params.primal[0], o.state.iter_num,
+                         o.state.status == jaxopt.BoxOSQP.SOLVED), repeats=1)  # fmt: skip
+    return rows
+
+
 def bench_a(repeats, n_qp=1024):
     P, A, q, l, u = qp_data.four_tank_mpc(n_qp)
     problems = [(P, q[i], A, l[i], u[i]) for i in range(n_qp)]
@@ -122,6 +176,7 @@ def bench_a(repeats, n_qp=1024):
         dev = float(np.abs(np.asarray(sol.x, np.float64) - x_ref).max())
         it = np.asarray(sol.iterations)
         rows.append(_row("a", name, t, float(np.mean(it)), ok, dev) | {"max_iter": int(it.max())})
+    rows += _jax_rows(P, q, A, l, u, x_ref, repeats)
     for name, kw in {
         "OSQP loop warm eps 1e-5": dict(eps_abs=1e-5, eps_rel=1e-5),
         "OSQP loop warm eps 1e-7": dict(eps_abs=1e-7, eps_rel=1e-7),
