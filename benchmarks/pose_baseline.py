@@ -26,8 +26,8 @@ sparse Jacobian pattern (``jac_sparsity``: each residual touches at most 3 frame
 joints and one bone length), so the finite-difference Jacobian costs a few hundred residual calls.
 
 jaxctl runs :func:`jaxctl.pose.reconstruct` in two configurations of the study
-(:data:`jaxctl.studies.pose.CONFIGS`): the paper's settings (LRF rank 1) and LRF rank 6; both scored
-at the final stage (SARF) and, for reference, at the puppet-II stage. Times are wall-clock seconds of
+(:data:`jaxctl.studies.pose.CONFIGS`): its defaults (LRF rank 6, one-pass SARF) and the study's LRF
+rank 1; both scored at the final stage (SARF) and, for reference, at the puppet-II stage. Times are wall-clock seconds of
 one call from the same run (jaxctl's include compilation: it is one sequence, not a repeated kernel).
 
     python benchmarks/pose_baseline.py [--frames 210] [--seed 0] [--noise-px 1.0] [--json]
@@ -195,8 +195,8 @@ def main(argv=None) -> int:
         {"nfev": int(res.nfev), "status": int(res.status), "cost": float(res.cost)},
     )
     for label, key in (
-        ("paper settings, LRF rank 1", "puppet-II, study (LRF rank 1)"),
-        ("LRF rank 6", "puppet-II, LRF rank 6"),
+        ("defaults", "puppet-II, defaults"),
+        ("study's LRF rank 1", "puppet-II, study's LRF rank 1"),
     ):
         start = time.perf_counter()
         rec = reconstruct(cam, w.uv_left, w.uv_right, ml, mr, **CONFIGS[key])

@@ -23,8 +23,11 @@ from ._metrics import reprojection_rmse as reprojection_rmse
 from ._openpose import Keypoints as Keypoints
 from ._openpose import StereoKeypoints as StereoKeypoints
 from ._openpose import read_openpose as read_openpose
+from ._openpose import read_people as read_people
 from ._openpose import read_stereo as read_stereo
 from ._openpose import write_openpose as write_openpose
+from ._people import CollectReport as CollectReport
+from ._people import collect_person as collect_person
 from ._preprocess import ARM_PAIR as ARM_PAIR
 from ._preprocess import LEG_PAIR as LEG_PAIR
 from ._preprocess import SwapReport as SwapReport
@@ -55,6 +58,7 @@ from ._skeleton import puppet as puppet
 from ._stabilise import moving_average as moving_average
 from ._stabilise import stabilised_body_init as stabilised_body_init
 from ._walker import Walker as Walker
+from ._walker import crowd as crowd
 from ._walker import walker as walker
 from ._walker import walker_poses as walker_poses
 
@@ -63,6 +67,7 @@ __all__ = [
     "BODY",
     "BONES",
     "BodyFit",
+    "CollectReport",
     "FitStatus",
     "JOINT_NAMES",
     "Keypoints",
@@ -81,9 +86,11 @@ __all__ = [
     "Walker",
     "acceleration_error",
     "body_model",
+    "collect_person",
     "bone_length_cv",
     "bone_lengths",
     "correct_swaps",
+    "crowd",
     "detect_swaps",
     "euler_rotation",
     "fit_body",
@@ -99,6 +106,7 @@ __all__ = [
     "puppet1",
     "puppet2",
     "read_openpose",
+    "read_people",
     "reconstruct",
     "read_stereo",
     "reprojection_rmse",

@@ -11,7 +11,15 @@ doubling, on failure), kept at least ``1e-9`` so that a gauge direction of ``J``
 One ``lax.while_loop`` per problem; ``jax.vmap`` it over frames (a batched loop runs until its last
 member stops; finished members are left unchanged).
 
-Not differentiable by design (``grad`` through the fit is not offered; the fits are measurements).
+Differentiation: the data the residuals depend on are passed as ``args`` (a pytree), and the
+solution is differentiable with respect to them by the implicit function theorem, not by unrolling
+the loop: at a minimum the tangent gradient ``F(args) = d/d delta 1/2 ||res(retract(x*, delta),
+args)||^2 |_{delta=0}`` vanishes, so ``d delta* = -H^+ (dF/d args) d args`` with ``H`` the exact
+``n x n`` Hessian of the cost in the tangent coordinates (``H^+``: pseudo-inverse, eigenvalues below
+``100 n eps max|lambda|`` dropped, so a gauge direction gets no derivative), and ``dx* = d retract(x*,
+delta)/d delta . d delta*``. Both ``jax.jvp`` and ``jax.grad`` work; nothing extra runs unless a
+derivative is asked for. The derivative is that of the minimum found: exact when the fit converged,
+an approximation when it stopped at ``max_iter``. The starting point gets no derivative.
 """
 
 from __future__ import annotations
@@ -83,23 +91,56 @@ def rotation_euler(R) -> jax.Array:
     return jnp.stack([alpha, beta, gamma], -1)
 
 
+def _implicit_solution(residual, retract, n: int, x, args):
+    """``x`` (a minimum of ``1/2 ||residual(., args)||^2``) with its implicit derivative in ``args``."""
+
+    @jax.custom_jvp
+    def attach(x, args):
+        return x
+
+    @attach.defjvp
+    def attach_jvp(primals, tangents):
+        x, args = primals
+        dargs = tangents[1]
+        zero = jnp.zeros(n, jax.tree_util.tree_leaves(x)[0].dtype)
+
+        def cost(d, args):
+            return 0.5 * jnp.sum(residual(retract(x, d), args) ** 2)
+
+        H = jax.hessian(cost)(zero, args)
+        lam, V = jnp.linalg.eigh(0.5 * (H + H.T))
+        keep = jnp.abs(lam) > 100 * n * jnp.finfo(zero.dtype).eps * jnp.max(jnp.abs(lam))
+        inv = jnp.where(keep, 1 / jnp.where(keep, lam, 1), 0)
+        _, dF = jax.jvp(lambda a: jax.grad(cost)(zero, a), (args,), (dargs,))
+        ddelta = -(V @ (inv * (V.T @ dF)))
+        _, dx = jax.jvp(lambda d: retract(x, d), (zero,), (ddelta,))
+        return x, dx
+
+    return attach(jax.lax.stop_gradient(x), args)
+
+
 def levenberg_marquardt(
-    residual: Callable[[Any], jax.Array],
+    residual: Callable[[Any, Any], jax.Array],
     retract: Callable[[Any, jax.Array], Any],
     x0: Any,
     n: int,
+    args: Any = (),
     max_iter: int = 100,
     ftol: float = 1e-8,
     gtol: float = 1e-7,
     lam0: float = 1e-3,
 ) -> LMResult:
-    """Minimise ``1/2 ||residual(x)||^2`` from ``x0`` (one problem; ``vmap`` for many).
+    """Minimise ``1/2 ||residual(x, args)||^2`` from ``x0`` (one problem; ``vmap`` for many).
+
+    In float32 ``ftol`` and ``gtol`` are raised to at least ``100 eps`` and ``10 sqrt(eps)`` (1.2e-5,
+    3.5e-3): below that, rounding stops the fit first and it would end ``STALLED``.
 
     Args:
-        residual: ``x -> (m,)`` residuals.
+        residual: ``(x, args) -> (m,)`` residuals.
         retract: ``(x, delta (n,)) -> x``, with ``retract(x, 0) == x``.
         x0: starting point (pytree).
         n: tangent dimension.
+        args: the data (pytree); the solution is differentiable in them (module docstring).
         max_iter: iteration cap (each iteration is one Jacobian and one trial step).
         ftol: stop when an accepted, nearly undamped (``lam <= 0.01``) step lowers the cost by at
             most ``ftol * cost`` (a heavily damped step may gain little far from the minimum).
@@ -109,8 +150,17 @@ def levenberg_marquardt(
     Returns:
         :class:`LMResult`; a zero-residual fit (rms below ``1e4 eps``) counts as converged.
     """
-    r0 = residual(x0)
+    data = jax.lax.stop_gradient(args)
+    x0 = jax.lax.stop_gradient(x0)
+
+    def res(x):
+        return residual(x, data)
+
+    r0 = res(x0)
     dtype = r0.dtype
+    eps = float(jnp.finfo(dtype).eps)
+    if eps > 1e-10:  # float32 (or less): tolerances its rounding can reach, else fits end STALLED
+        ftol, gtol = max(ftol, 100 * eps), max(gtol, 10 * eps**0.5)
     zero = jnp.zeros(n, dtype)
     ctol = 0.5 * r0.size * (1e4 * jnp.finfo(dtype).eps) ** 2  # residuals ~1e-12 px in float64
 
@@ -125,14 +175,14 @@ def levenberg_marquardt(
 
     def body(s):
         x, c, lam, it, nu, status = s
-        r = residual(x)
-        J = jax.jacfwd(lambda d: residual(retract(x, d)))(zero)
+        r = res(x)
+        J = jax.jacfwd(lambda d: res(retract(x, d)))(zero)
         g = J.T @ r
         A = J.T @ J
         D = jnp.maximum(jnp.diagonal(A), jnp.asarray(1e-12, dtype) * (1 + jnp.max(jnp.diagonal(A))))
         delta = jnp.linalg.solve(A + lam * jnp.diag(D), -g)
         x_new = retract(x, delta)
-        c_new = cost(residual(x_new))
+        c_new = cost(res(x_new))
         predicted = -(g @ delta + 0.5 * delta @ (A @ delta))
         ok = jnp.isfinite(c_new) & (c_new < c)
         gain = (c - c_new) / jnp.maximum(predicted, jnp.finfo(dtype).tiny)
@@ -156,4 +206,6 @@ def levenberg_marquardt(
     two = jnp.asarray(2.0, dtype)
     init = (x0, c0, jnp.asarray(lam0, dtype), jnp.zeros((), jnp.int32), two, status0)
     x, c, _, it, _, status = jax.lax.while_loop(cond, body, init)
+    x = _implicit_solution(residual, retract, n, x, args)
+    c = jnp.where(status == FitStatus.NONFINITE, c, cost(residual(x, args)))  # differentiable in args
     return LMResult(x, c, it, status)

@@ -7,8 +7,10 @@ are then 0 as well); such samples become NaN with ``mask = False``. The study ke
 keypoints (see :mod:`jaxctl.pose._skeleton`).
 
 When a frame lists several people (OpenPose may split one person into portions, or report ghosts),
-the reader keeps the one with the largest summed confidence over the 15 keypoints (``person=None``),
-or the given index. The study collects portions by stereo consistency; that is not implemented.
+:func:`read_stereo` with a camera collects the person by stereo consistency
+(:func:`~jaxctl.pose.collect_person`, Step 1 of the study); without one, or in :func:`read_openpose`,
+the reader keeps the person with the largest summed confidence over the 15 keypoints
+(``person=None``) or the given index. :func:`read_people` returns every person of every frame.
 """
 
 from __future__ import annotations
@@ -19,7 +21,10 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["Keypoints", "StereoKeypoints", "read_openpose", "read_stereo", "write_openpose"]
+from ._camera import StereoCamera
+from ._people import CollectReport, collect_person
+
+__all__ = ["Keypoints", "StereoKeypoints", "read_openpose", "read_people", "read_stereo", "write_openpose"]
 
 N_BODY25 = 25
 N_KEEP = 15
@@ -40,10 +45,12 @@ class Keypoints(NamedTuple):
 
 
 class StereoKeypoints(NamedTuple):
-    """The left and right sequences of one person, checked to have equal length."""
+    """The left and right sequences of one person, checked to have equal length; ``report`` is the
+    :class:`~jaxctl.pose.CollectReport` of the portion collection (None when it did not run)."""
 
     left: Keypoints
     right: Keypoints
+    report: CollectReport | None = None
 
 
 def _files(source) -> list[Path]:
@@ -59,7 +66,8 @@ def _files(source) -> list[Path]:
     return files
 
 
-def _frame(path: Path, person: int | None) -> tuple[np.ndarray, np.ndarray]:
+def _people(path: Path) -> list[np.ndarray]:
+    """All people of one file, each ``(15, 3)`` ``[x, y, confidence]``."""
     try:
         data = json.loads(path.read_text())
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
@@ -84,17 +92,52 @@ def _frame(path: Path, person: int | None) -> tuple[np.ndarray, np.ndarray]:
         if not np.all(np.isfinite(a)) or np.any((a[:, 2] < 0) | (a[:, 2] > 1)):
             raise ValueError(f"{path}: person {k} has non-finite values or confidences outside [0, 1]")
         arrays.append(a)
-    if not arrays:
+    return arrays
+
+
+def _keypoints(a: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    if a is None:
         return np.full((N_KEEP, 2), np.nan), np.zeros(N_KEEP)
+    conf = a[:, 2].copy()
+    return np.where(conf[:, None] > 0, a[:, :2], np.nan), conf
+
+
+def _frame(path: Path, person: int | None) -> tuple[np.ndarray, np.ndarray]:
+    arrays = _people(path)
+    if not arrays:
+        return _keypoints(None)
     if person is None:
         a = max(arrays, key=lambda a: a[:, 2].sum())
     elif person < len(arrays):
         a = arrays[person]
     else:
-        return np.full((N_KEEP, 2), np.nan), np.zeros(N_KEEP)
-    conf = a[:, 2].copy()
-    uv = np.where(conf[:, None] > 0, a[:, :2], np.nan)
-    return uv, conf
+        a = None
+    return _keypoints(a)
+
+
+def _sequence(frames: list[tuple[np.ndarray, np.ndarray]], require_all_joints: bool) -> Keypoints:
+    uv = np.stack([f[0] for f in frames])
+    conf = np.stack([f[1] for f in frames])
+    mask = conf > 0
+    if require_all_joints:
+        never = np.flatnonzero(~mask.any(0))
+        if never.size:
+            raise ValueError(
+                f"keypoint(s) {never.tolist()} are missing (confidence 0) in all {len(frames)} frames"
+            )
+    return Keypoints(uv, conf, mask)
+
+
+def read_people(source) -> list[np.ndarray]:
+    """Every person of every frame: per frame an array ``(P_t, 15, 3)`` of ``[x, y, confidence]``.
+
+    Args:
+        source: as :func:`read_openpose`.
+
+    Raises:
+        ValueError: as :func:`read_openpose` (malformed files).
+    """
+    return [np.asarray(_people(p)).reshape(-1, N_KEEP, 3) for p in _files(source)]
 
 
 def read_openpose(source, person: int | None = None, require_all_joints: bool = True) -> Keypoints:
@@ -115,25 +158,34 @@ def read_openpose(source, person: int | None = None, require_all_joints: bool = 
         ValueError: no files, unreadable or malformed JSON, a keypoint list that is not 75 numbers,
             confidences outside ``[0, 1]``, or (by default) a keypoint that is never observed.
     """
-    frames = [_frame(p, person) for p in _files(source)]
-    uv = np.stack([f[0] for f in frames])
-    conf = np.stack([f[1] for f in frames])
-    mask = conf > 0
-    if require_all_joints:
-        never = np.flatnonzero(~mask.any(0))
-        if never.size:
-            raise ValueError(
-                f"keypoint(s) {never.tolist()} are missing (confidence 0) in all {len(frames)} frames"
-            )
-    return Keypoints(uv, conf, mask)
+    return _sequence([_frame(p, person) for p in _files(source)], require_all_joints)
 
 
-def read_stereo(left, right, person: int | None = None) -> StereoKeypoints:
-    """Read the left and right image sequences (see :func:`read_openpose`); lengths must agree."""
-    lk, rk = read_openpose(left, person), read_openpose(right, person)
-    if lk.uv.shape[0] != rk.uv.shape[0]:
-        raise ValueError(f"left has {lk.uv.shape[0]} frames but right has {rk.uv.shape[0]}")
-    return StereoKeypoints(lk, rk)
+def read_stereo(
+    left, right, person: int | None = None, cam: StereoCamera | None = None, **collect
+) -> StereoKeypoints:
+    """Read the left and right image sequences; lengths must agree.
+
+    Args:
+        left, right: sources as in :func:`read_openpose`.
+        person: as :func:`read_openpose` (only without ``cam``).
+        cam: when given (and ``person`` is None), the person is collected from all people of both
+            images by stereo consistency (:func:`~jaxctl.pose.collect_person`, Step 1), which joins
+            portions and drops ghosts.
+        **collect: options of :func:`~jaxctl.pose.collect_person` (``v_tol``, ``depth_range``, ...).
+
+    Returns:
+        :class:`StereoKeypoints` (with the collection's ``report`` when ``cam`` is given).
+    """
+    if cam is None or person is not None:
+        lk, rk = read_openpose(left, person), read_openpose(right, person)
+        if lk.uv.shape[0] != rk.uv.shape[0]:
+            raise ValueError(f"left has {lk.uv.shape[0]} frames but right has {rk.uv.shape[0]}")
+        return StereoKeypoints(lk, rk)
+    al, ar, report = collect_person(cam, read_people(left), read_people(right), **collect)
+    lk = _sequence([_keypoints(a) for a in al], True)
+    rk = _sequence([_keypoints(a) for a in ar], True)
+    return StereoKeypoints(lk, rk, report)
 
 
 def write_openpose(directory, uv, confidence=None, name: str = "frame") -> list[Path]:
@@ -141,31 +193,39 @@ def write_openpose(directory, uv, confidence=None, name: str = "frame") -> list[
 
     Args:
         directory: output folder (created).
-        uv: ``(T, J, 2)`` pixels with ``J = 15`` or 25; NaN marks a missing keypoint.
-        confidence: ``(T, J)`` in ``[0, 1]``; default 1 where ``uv`` is finite, else 0. Keypoints
-            15-24 are written with confidence 0.
+        uv: ``(T, J, 2)`` pixels with ``J = 15`` or 25, or ``(T, P, J, 2)`` for ``P`` people per frame;
+            NaN marks a missing keypoint; a person with no keypoint in a frame is not written there.
+        confidence: ``(T, J)`` (or ``(T, P, J)``) in ``[0, 1]``; default 1 where ``uv`` is finite,
+            else 0. Keypoints 15-24 are written with confidence 0.
         name: file prefix; files are ``{name}_{frame:012d}_keypoints.json``.
 
     Returns:
         The file paths in frame order.
     """
     uv = np.asarray(uv, dtype=float)
-    if uv.ndim != 3 or uv.shape[1] not in (N_KEEP, N_BODY25) or uv.shape[2] != 2:
-        raise ValueError(f"uv must be (T, 15 or 25, 2), got shape {uv.shape}")
+    one = uv.ndim == 3
+    uv = uv[:, None] if one else uv
+    if uv.ndim != 4 or uv.shape[2] not in (N_KEEP, N_BODY25) or uv.shape[3] != 2:
+        raise ValueError(f"uv must be (T, 15 or 25, 2) or (T, P, 15 or 25, 2), got shape {uv.shape}")
     finite = np.all(np.isfinite(uv), -1)
     conf = finite.astype(float) if confidence is None else np.asarray(confidence, dtype=float)
-    if conf.shape != uv.shape[:2]:
-        raise ValueError(f"confidence must be {uv.shape[:2]}, got {conf.shape}")
-    conf = np.where(finite, conf, 0.0)
+    expected = finite.shape[:1] + finite.shape[2:] if one else finite.shape
+    if confidence is not None and conf.shape != expected:
+        raise ValueError(f"confidence must be {expected}, got {conf.shape}")
+    conf = np.where(finite, conf[:, None] if one and confidence is not None else conf, 0.0)
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     paths = []
+    J = uv.shape[2]
     for t in range(uv.shape[0]):
-        a = np.zeros((N_BODY25, 3))
-        J = uv.shape[1]
-        a[:J, :2] = np.where(conf[t, :, None] > 0, np.nan_to_num(uv[t]), 0.0)
-        a[:J, 2] = conf[t]
-        doc = {"version": 1.3, "people": [{"person_id": [-1], "pose_keypoints_2d": a.ravel().tolist()}]}
+        people = []
+        for q in range(uv.shape[1]):
+            if one or conf[t, q].any():
+                a = np.zeros((N_BODY25, 3))
+                a[:J, :2] = np.where(conf[t, q, :, None] > 0, np.nan_to_num(uv[t, q]), 0.0)
+                a[:J, 2] = conf[t, q]
+                people.append({"person_id": [-1], "pose_keypoints_2d": a.ravel().tolist()})
+        doc = {"version": 1.3, "people": people}
         path = directory / f"{name}_{t:012d}_keypoints.json"
         path.write_text(json.dumps(doc))
         paths.append(path)

@@ -130,11 +130,13 @@ def _retract_body(x, d):
 def _fit_body_one(cam, model, obs_l, obs_r, w, R0, s0, max_iter):
     """One rigid fit to ``K`` frames of observations ``(K, 6, 2)`` (``K = 1``: one frame)."""
 
-    def residual(x):
+    def residual(x, args):
         R, s = x
+        cam, model, obs_l, obs_r, w = args
         return _stereo_residual(cam, model @ R.T + s, obs_l, obs_r, w)
 
-    res = levenberg_marquardt(residual, _retract_body, (R0, s0), 6, max_iter)
+    args = (cam, model, obs_l, obs_r, w)
+    res = levenberg_marquardt(residual, _retract_body, (R0, s0), 6, args, max_iter)
     R, s = res.x
     return BodyFit(R, s, model @ R.T + s, res.cost, res.iterations, res.status)
 
@@ -224,14 +226,16 @@ def _limb_points(R, psi, l1, l2, bend, root):
 def _fit_limb_one(cam, l1, l2, bend, root, obs_l, obs_r, R0, psi0, max_iter):
     from ._lm import euler_rotation
 
-    def residual(x):
+    def residual(x, args):
+        cam, l1, l2, bend, root, obs_l, obs_r = args
         pts = _limb_points(x[0], x[1], l1, l2, bend, root)[0]
         return _stereo_residual(cam, pts, obs_l, obs_r, jnp.ones(2, pts.dtype))
 
     def retract(x, d):
         return euler_rotation(d[:3]) @ x[0], x[1] + d[3:]
 
-    res = levenberg_marquardt(residual, retract, (R0, psi0), 5, max_iter)
+    args = (cam, l1, l2, bend, root, obs_l, obs_r)
+    res = levenberg_marquardt(residual, retract, (R0, psi0), 5, args, max_iter)
     pts, r, R = _limb_points(*res.x, l1, l2, bend, root)
     return R, r, pts, res.cost, res.iterations, res.status
 
@@ -279,8 +283,8 @@ def fit_limbs(
     roots = jnp.asarray(roots, dt)
     if roots.shape != lead + (4, 3):
         raise ValueError(f"roots must be {lead + (4, 3)}, got {roots.shape}")
-    l1 = jnp.asarray([p.limb(k)[0] for k in LIMB_NAMES], dt)
-    l2 = jnp.asarray([p.limb(k)[1] for k in LIMB_NAMES], dt)
+    l1 = jnp.stack([jnp.asarray(p.limb(k)[0], dt) for k in LIMB_NAMES])
+    l2 = jnp.stack([jnp.asarray(p.limb(k)[1], dt) for k in LIMB_NAMES])
     idx = np.array([LIMBS[k][1:] for k in LIMB_NAMES])  # (4, 2)
     ol = uv_left[..., idx, :].reshape(-1, 4, 2, 2)
     orr = uv_right[..., idx, :].reshape(-1, 4, 2, 2)

@@ -6,12 +6,18 @@ Steps (defaults are the study's unless marked *chosen*):
 2. missing-value interpolation, eq. 4 (:func:`interpolate_missing`);
 3. leg and arm swap/duplication correction, eqs 5-7, threshold 0.3 (:func:`correct_swaps`), then
    eq. 4 again, and vertical averaging (Sec. 2.2.3);
-4. LRF-2D: :func:`jaxctl.filters.hankel_lowrank` on every image coordinate, AR length 12, rank 1;
+4. LRF-2D: :func:`jaxctl.filters.hankel_lowrank` on every image coordinate, AR length 12, rank 6
+   (*chosen*; the study's rank 1, a single geometric series per coordinate, cannot follow a walk that
+   crosses the image and comes back: 1.07 m final error on the synthetic walker against 0.06 m);
 5. 3D poses by puppet-II (multi-frame stabilisation 24/12, the inverted test, then the moving
    average of window 21 applied to the body position, the mid-hip, as Sec. 4.3 describes: "suppressing
    the variation in the distance") or by puppet-I (same moving average);
-6. LRF-3D: the low-rank filter on every world coordinate (12, rank 1);
-7. SARF: :func:`jaxctl.filters.sarf`, 7 poses, rank 45 -> 16.
+6. LRF-3D: the low-rank filter on every world coordinate (12, rank 6, *chosen* as in step 4);
+7. SARF: :func:`jaxctl.filters.sarf`, 7 poses, rank 45 -> 16, one truncation and projection
+   (*chosen*: the study reports that SARF changed the poses by a tenth of what LRF-3D changed, which
+   a single pass does; iterated to convergence, Cadzow's iteration on the spatial matrix drifts away
+   from the data: on the synthetic walker's ground truth one pass moves the joints by 4 mm on average,
+   100 iterations by 77 mm, and the LRF-3D output goes from 0.042 m to 0.043 m against 0.097 m).
 
 Every intermediate result is kept (the stages of Fig. 17) so the study can measure each one.
 """
@@ -84,13 +90,14 @@ def reconstruct(
     model: str = "puppet2",
     threshold: float = 0.3,
     lrf_window: int = 12,
-    lrf_rank: int | None = 1,
+    lrf_rank: int | None = 6,
     stabilise: bool = True,
     flip_test: bool = True,
     ma_window: int | None = 21,
-    lrf3d_rank: int | None = 1,
+    lrf3d_rank: int | None = 6,
     sarf_window: int = 7,
     sarf_rank: int | None = 16,
+    sarf_iterations: int = 1,
     max_iter: int = 100,
 ) -> Reconstruction:
     """Run steps 2-7 of the study on one stereo keypoint sequence.
@@ -107,6 +114,7 @@ def reconstruct(
         ma_window: moving average of the body position (``None`` skips it).
         lrf3d_rank: rank of LRF-3D (``None`` skips it).
         sarf_window, sarf_rank: SARF poses per window and rank (``None`` skips it).
+        sarf_iterations: SARF's Cadzow iterations (1: one truncation and projection, see step 7).
         max_iter: LM iterations per puppet-II fit.
 
     Returns:
@@ -151,7 +159,7 @@ def reconstruct(
     pose, info["lrf3d"] = _lowrank(pose, lrf_window, lrf3d_rank)
     stages["lrf3d"] = pose
     if sarf_rank is not None:
-        res = sarf(pose, sarf_window, sarf_rank)
+        res = sarf(pose, sarf_window, sarf_rank, max_iter=sarf_iterations)
         info["sarf"] = res
         pose = res.x
     stages["sarf"] = pose

@@ -145,15 +145,18 @@ def body_model(p: Puppet, dtype=None) -> jnp.ndarray:
 
     Mid-hip at the origin, hips on the lateral axis, neck and shoulders ``trunk`` above (``-y``).
     """
-    t, s, h = p.trunk, p.shoulder_width / 2, p.hip_width / 2
-    pts = np.array([[0, 0, 0], [-h, 0, 0], [h, 0, 0], [0, -t, 0], [-s, -t, 0], [s, -t, 0]], float)
-    return jnp.asarray(pts, dtype=dtype or jnp.zeros(0).dtype)
+    dtype = dtype or jnp.zeros(0).dtype
+    t, s, h = (jnp.asarray(v, dtype) for v in (p.trunk, p.shoulder_width / 2, p.hip_width / 2))
+    o = jnp.zeros((), dtype)
+    rows = [[o, o, o], [-h, o, o], [h, o, o], [o, -t, o], [-s, -t, o], [s, -t, o]]
+    return jnp.stack([jnp.stack(r) for r in rows])
 
 
 def nose_model(p: Puppet, dtype=None) -> jnp.ndarray:
     """The nose in the model frame ``(3,)``: above and in front (``-z``) of the neck."""
-    pt = np.array([0.0, -p.trunk - p.nose_up, -p.nose_forward])
-    return jnp.asarray(pt, dtype=dtype or jnp.zeros(0).dtype)
+    dtype = dtype or jnp.zeros(0).dtype
+    t, up, fwd = (jnp.asarray(v, dtype) for v in (p.trunk, p.nose_up, p.nose_forward))
+    return jnp.stack([jnp.zeros((), dtype), -t - up, -fwd])
 
 
 def bone_lengths(points) -> jnp.ndarray:

@@ -18,6 +18,9 @@ Corruptions of the 2D keypoints, per image, all drawn from ``seed``:
 - ``gaps`` occlusions: a random joint missing (confidence 0, coordinates 0) for 2-8 frames;
 - ``swaps`` left/right leg swaps of 1-4 frames, and ``duplications`` of 1-3 frames in which one
   leg's hip, knee and ankle are reported at the other leg's.
+
+:func:`crowd` adds what Step 1 of the study deals with, as extra OpenPose "people": the walker split
+into portions (upper body and legs as two people) and ghost people.
 """
 
 from __future__ import annotations
@@ -29,7 +32,7 @@ import numpy as np
 from ._camera import StereoCamera, project, zed2
 from ._skeleton import Puppet, puppet
 
-__all__ = ["Walker", "walker", "walker_poses"]
+__all__ = ["Walker", "crowd", "walker", "walker_poses"]
 
 LEG = {"r": (9, 10, 11), "l": (12, 13, 14)}
 
@@ -191,3 +194,55 @@ def walker(
         out.append(_corrupt(uv, conf, rng, gaps, swaps, duplications))
     (ul, fl), (ur, fr) = out
     return Walker(J, ul, ur, fl, fr, cl, cr, fwd, fps)
+
+
+def crowd(w: Walker, cam: StereoCamera | None = None, splits: int = 3, ghosts: int = 4, seed: int = 0):
+    """The walker's keypoints as OpenPose would list several people: portions and ghosts.
+
+    - ``splits`` spans of 3-10 frames, each in one image or both, in which the person is reported as
+      two people: the upper body (joints 0-8) and the legs (9-14);
+    - ``ghosts`` spans of 1-5 frames with a ghost person: the walker's keypoints shifted sideways by
+      300-600 px, more confident than the walker (0.95), with a parallax that is negative (a point
+      behind infinity), so only stereo consistency tells it apart.
+
+    The order of the people in a frame is random.
+
+    Args:
+        w: a :func:`walker`.
+        cam: its camera (default :func:`zed2`; for the image width).
+        splits, ghosts: how many spans of each.
+        seed: NumPy random seed.
+
+    Returns:
+        ``(uv_left, conf_left, uv_right, conf_right)``: ``(T, 3, 15, 2)`` pixels (NaN where missing)
+        and ``(T, 3, 15)`` confidences (0: missing or no such person), for :func:`write_openpose`.
+    """
+    cam = cam or zed2()
+    rng = np.random.default_rng(seed)
+    T = w.joints.shape[0]
+    legs = np.arange(9, 15)
+    out = []
+    ghost_spans = [(rng.integers(0, T - 5), rng.integers(1, 6), rng.uniform(300, 600)) for _ in range(ghosts)]
+    split_spans = [(rng.integers(0, T - 10), rng.integers(3, 11), rng.integers(0, 3)) for _ in range(splits)]
+    for side, (uv, conf) in enumerate(((w.uv_left, w.conf_left), (w.uv_right, w.conf_right))):
+        U = np.full((T, 3) + uv.shape[1:], np.nan)
+        C = np.zeros((T, 3, 15))
+        U[:, 0] = np.where(conf[..., None] > 0, uv, np.nan)
+        C[:, 0] = conf
+        split = np.zeros(T, bool)
+        for t0, n, which in split_spans:
+            split[t0 : t0 + n] |= which in (side, 2)  # 0: left image, 1: right image, 2: both
+        for t in np.flatnonzero(split):
+            U[t, 1, legs], C[t, 1, legs] = U[t, 0, legs], C[t, 0, legs]
+            U[t, 0, legs], C[t, 0, legs] = np.nan, 0.0
+        for t0, n, shift in ghost_spans:
+            sl = slice(t0, t0 + n)
+            g = w.clean_left[sl] + [shift + (0.0 if side == 0 else 40.0), 0.0]  # right image: d - 40 < 0
+            U[sl, 2], C[sl, 2] = g, 0.95
+        out.append((U, C))
+    for t in range(T):  # shuffle the people of each frame (both images alike)
+        order = rng.permutation(3)
+        for U, C in out:
+            U[t], C[t] = U[t, order], C[t, order]
+    (ul, cl), (ur, cr) = out
+    return ul, cl, ur, cr

@@ -3,13 +3,20 @@
 The study's recordings are not published, so a synthetic walker with ground truth
 (:func:`jaxctl.pose.walker`: a 1.7 m adult crossing the optical axis at 5 m and returning at 4 m,
 30 fps, Zed2-like camera, 1 px Gaussian noise, occlusion gaps, leg swaps and duplications) is written
-as OpenPose BODY_25 JSON, read back, and reconstructed by :func:`jaxctl.pose.reconstruct`. The table
+as OpenPose BODY_25 JSON, with the person split into portions in some frames and ghost people in
+others (:func:`jaxctl.pose.crowd`), read back with Step 1's portion collection
+(:func:`jaxctl.pose.read_stereo` with the camera), and reconstructed by
+:func:`jaxctl.pose.reconstruct`. The table
 is Fig. 17 as numbers: for each stage (raw triangulation, completion, LRF-2D, puppet, moving average,
 LRF-3D, SARF) the mean and median per-joint error against the ground truth, the bone-length
 coefficient of variation, the acceleration error and the reprojection RMSE against the completed
-2D keypoints. Configurations: the study's settings (LRF rank 1) with puppet-II and with puppet-I, and
-puppet-II with LRF rank 6 (chosen: on this walker a rank-1 Hankel model, a single geometric series,
-cannot follow a trajectory that crosses the image and comes back).
+2D keypoints. Configurations: :func:`~jaxctl.pose.reconstruct`'s defaults (LRF rank 6, one-pass
+SARF) with puppet-II and with puppet-I, and puppet-II with the study's LRF rank 1 (on this walker a
+rank-1 Hankel model, a single geometric series, cannot follow a trajectory that crosses the image and
+comes back).
+
+A second, small table checks SARF itself: how far one pass and 100 Cadzow iterations move the ground
+truth and the LRF-3D stage (the study: SARF changes the poses by a tenth of what LRF-3D changes).
 """
 
 from __future__ import annotations
@@ -22,10 +29,12 @@ from typing import Any
 import numpy as np
 
 from .._report import format_table
+from ..filters import sarf
 from ..pose import (
     STAGES,
     acceleration_error,
     bone_length_cv,
+    crowd,
     read_stereo,
     reconstruct,
     reprojection_rmse,
@@ -35,10 +44,12 @@ from ..pose import (
 )
 
 CONFIGS: dict[str, dict[str, Any]] = {
-    "puppet-II, study (LRF rank 1)": {},
-    "puppet-I, study (LRF rank 1)": {"model": "puppet1"},
-    "puppet-II, LRF rank 6": {"lrf_rank": 6, "lrf3d_rank": 6},
+    "puppet-II, defaults": {},
+    "puppet-I, defaults": {"model": "puppet1"},
+    "puppet-II, study's LRF rank 1": {"lrf_rank": 1, "lrf3d_rank": 1},
 }
+SARF_ITERATIONS = (1, 100)
+"""SARF iterations compared by :func:`sarf_check`."""
 
 
 def _metrics(cam, pose, truth, rec, mask) -> dict[str, float]:
@@ -64,17 +75,24 @@ def run(
     seed: int = 0,
     noise_px: float = 1.0,
     configs: dict[str, dict[str, Any]] | None = None,
+    splits: int = 3,
+    ghosts: int = 4,
 ) -> dict[str, Any]:
-    """Run the study; returns the figures (and writes ``pose.png`` into ``out`` unless None)."""
+    """Run the study; returns the figures (and writes ``pose.png`` into ``out`` unless None).
+
+    ``splits`` and ``ghosts`` are the walker's portion and ghost spans in the OpenPose files
+    (:func:`jaxctl.pose.crowd`), undone by Step 1 (:func:`jaxctl.pose.collect_person`).
+    """
     cam = zed2()
     w = walker(frames, cam, noise_px=noise_px, seed=seed)
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(out) / "pose_json" if out is not None else Path(tmp)
-        nan = lambda uv, c: np.where((c > 0)[..., None], uv, np.nan)  # noqa: E731
-        write_openpose(root / "left", nan(w.uv_left, w.conf_left), w.conf_left)
-        write_openpose(root / "right", nan(w.uv_right, w.conf_right), w.conf_right)
-        kp = read_stereo(root / "left", root / "right")
+        ul, cl, ur, cr = crowd(w, cam, splits=splits, ghosts=ghosts, seed=seed)
+        write_openpose(root / "left", ul, cl)
+        write_openpose(root / "right", ur, cr)
+        kp = read_stereo(root / "left", root / "right", cam=cam)  # Step 1: portions and ghosts
     figures: dict[str, Any] = {"frames": frames, "noise_px": noise_px, "configs": {}}
+    figures["step1"] = step1_check(w, kp)
     traces = {}
     for name, kw in (configs or CONFIGS).items():
         start = time.perf_counter()
@@ -85,10 +103,50 @@ def run(
         traces[name] = {s: np.asarray(rec.stages[s]) for s in STAGES}
         if progress:
             print(f"{name}: {figures['configs'][name]['seconds']:.1f} s", flush=True)
+    first = next(iter(traces))
+    figures["sarf_check"] = sarf_check(w.joints, traces[first]["lrf3d"], first)
     figures["table"] = table(figures)
     if out is not None:
         figures["plot"] = str(plot(traces, w.joints, Path(out)))
     return figures
+
+
+def step1_check(w, kp) -> dict[str, Any]:
+    """Step 1's result against the walker's own (single-person) keypoints."""
+    same = all(
+        np.array_equal(k.mask, c > 0) and np.allclose(k.uv[k.mask], uv[c > 0])
+        for k, uv, c in ((kp.left, w.uv_left, w.conf_left), (kp.right, w.uv_right, w.conf_right))
+    )
+    rep = kp.report
+    return {
+        "recovered": bool(same),
+        "portion_keypoints": int(rep.collected.sum()),
+        "ghosts_dropped": int(rep.dropped.sum()),
+        "fallback_frames": int(rep.fallback.sum()),
+    }
+
+
+def sarf_check(truth: np.ndarray, lrf3d: np.ndarray, name: str) -> list[dict[str, Any]]:
+    """SARF (7 poses, rank 16) after :data:`SARF_ITERATIONS` iterations on the truth and on an LRF-3D stage.
+
+    Returns one row per input and iteration count: the mean joint displacement SARF causes, the
+    MPJPE against the truth after SARF, and the bone-length CV after SARF.
+    """
+    rows = []
+    for label, x in (("ground truth", truth), (f"LRF-3D stage of {name}", lrf3d)):
+        x = np.asarray(x)
+        for it in SARF_ITERATIONS:
+            y = np.asarray(sarf(x, 7, 16, max_iter=it).x)
+            rows.append(
+                {
+                    "input": label,
+                    "iterations": it,
+                    "moved_m": float(np.mean(np.linalg.norm(y - x, axis=-1))),
+                    "mpjpe_m": float(np.mean(np.linalg.norm(y - truth, axis=-1))),
+                    "bone_cv": float(bone_length_cv(y)),
+                }
+            )
+    return rows
 
 
 def table(figures: dict[str, Any]) -> str:
@@ -103,7 +161,24 @@ def table(figures: dict[str, Any]) -> str:
         f"Stereo walking pose (Fig. 17 as a table): synthetic walker, {figures['frames']} frames, "
         f"{figures['noise_px']:g} px noise, Zed2-like camera"
     )
-    return format_table(headers, rows, title)
+    text = format_table(headers, rows, title)
+    if "step1" in figures:
+        s1 = figures["step1"]
+        text += (
+            f"\n\nStep 1 (portions and ghosts in the OpenPose files): {s1['portion_keypoints']} keypoints "
+            f"collected from portions, {s1['ghosts_dropped']} ghost people dropped, {s1['fallback_frames']} "
+            f"fallback frames; the walker's keypoints recovered exactly: {s1['recovered']}"
+        )
+    if "sarf_check" in figures:
+        check = [
+            [r["input"], r["iterations"], r["moved_m"], r["mpjpe_m"], r["bone_cv"]]
+            for r in figures["sarf_check"]
+        ]
+        heads = ["SARF input", "iterations", "moved m", "MPJPE m", "bone CV"]
+        text += "\n\n" + format_table(
+            heads, check, "SARF (7 poses, rank 45 -> 16): one pass against iterating"
+        )
+    return text
 
 
 def plot(traces: dict[str, dict[str, np.ndarray]], truth: np.ndarray, out: Path) -> Path:

@@ -165,3 +165,17 @@ def test_jit_batch_shapes_and_nonfinite_status():
     assert "non-finite" in FitStatus(2).message
     with pytest.raises(ValueError, match="15, 2"):
         puppet2(CAM, w.uv_left[:, :14], w.uv_right[:, :14])
+
+
+def test_float32_fits_converge_and_match_float64():
+    w = walker(30, CAM, noise_px=1.0, gaps=0, swaps=0, duplications=0, seed=3)
+    r64 = puppet2(CAM, w.uv_left, w.uv_right)
+    r32 = puppet2(CAM, w.uv_left.astype(np.float32), w.uv_right.astype(np.float32))
+    assert r32.points.dtype == jnp.float32 and r32.body.cost.dtype == jnp.float32
+    p32 = np.asarray(r32.points, float)
+    assert np.abs(p32 - np.asarray(r64.points)).max() < 1e-2  # metres; float32 fits stop at ~3e-3 cosine
+    converged = np.concatenate([np.ravel(r32.body.status), np.ravel(r32.limbs.status)]) == FitStatus.CONVERGED
+    assert converged.mean() > 0.95
+    err32 = np.linalg.norm(p32 - w.joints, axis=-1).mean()
+    err64 = np.linalg.norm(np.asarray(r64.points) - w.joints, axis=-1).mean()
+    assert abs(err32 - err64) < 1e-3

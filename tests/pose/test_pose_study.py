@@ -11,5 +11,9 @@ def test_study_runs_end_to_end_small(tmp_path):
     stages = fig["configs"]["puppet-I, no filters"]["stages"]
     assert stages["puppet"]["mpjpe_m"] < stages["completed"]["mpjpe_m"]
     assert "MPJPE m" in fig["table"] and "puppet-I, no filters" in fig["table"]
+    rows = {(r["input"], r["iterations"]): r for r in fig["sarf_check"]}
+    assert rows[("ground truth", 1)]["moved_m"] < rows[("ground truth", 100)]["moved_m"]
     assert Path(fig["plot"]).is_file()
     assert len(list((tmp_path / "pose_json" / "left").glob("*_keypoints.json"))) == 30
+    s1 = fig["step1"]  # Step 1 undid the portions and ghosts written into the files
+    assert s1["recovered"] and s1["portion_keypoints"] > 0 and s1["ghosts_dropped"] > 0
