@@ -12,11 +12,19 @@ What is compared (the same run, float64):
 
 - **scipy**: ``solve_ivp`` (RK45) on the *continuous-time* closed loop: plant (eq. 1) with ``u = sat(-K y
   + L r)`` (eq. 5), reference model (eq. 2) and gain ODEs (eqs. 10, 13), written in NumPy, one call per
-  scenario. Timed on a sample of scenarios
-  spread over the grid and extrapolated to all of them, at rtol 1e-3 ... 1e-9 (atol = rtol * 1e-6).
-- **jaxctl RK4, continuous loop**: the same continuous closed loop (34 states; ``mrac_rates`` and
-  ``PlasmaSpray.dynamics`` of the library) as a jaxctl plant, integrated by ``jaxctl.simulate`` with
-  classic RK4 at 0.01 ms, all scenarios through ``jaxctl.sweep``. This is the apples-to-apples row.
+  scenario. Timed on a sample of scenarios spread over the grid and extrapolated to all of them, at rtol
+  1e-3 ... 1e-11 (atol = rtol * 1e-6), twice: before and after the jaxctl rows (the load of the shared
+  machine drifts; each rtol keeps the faster, the conservative baseline).
+- **jaxctl RK4, continuous loop, vmap per scenario**: the same continuous closed loop (34 states;
+  ``mrac_rates`` and ``PlasmaSpray.dynamics`` of the library) as a jaxctl plant (:class:`ClosedLoop`),
+  integrated by ``jaxctl.simulate`` with classic RK4 at 0.01 ms, all scenarios through ``jaxctl.sweep``.
+- **jaxctl RK4, continuous loop, batch-last** (:class:`BlockLoop`): the same closed loop, equations,
+  RK4, step and ``simulate``, with ``b`` scenarios per jaxctl plant and the batch in the last (fast)
+  axis (``mrac_rates`` evaluated batch-last), blocks through ``jaxctl.sweep``; the disturbances' sines
+  with the scalar libm ``sin`` (``jnp.sin``) and with jaxctl's vectorisable float64 ``sin``
+  (``jaxctl._fastmath.sin``, here ``vector_sin``, within a few 1e-16 of ``np.sin``; :mod:`jaxctl.signals`
+  uses it, so the vmap row has it too). Their final states are checked against the vmap row on
+  all scenarios (within ~2e-13 block-relative).
 - **jaxctl sampled-data loop** (what the study simulates): ``simulate(PlasmaSpray, mrac(...))``: the
   controller samples every 0.01 ms, holds ``u`` (ZOH) and integrates its ODEs with ``y`` held; it differs
   from the continuous loop by the O(dt) hold error, so its matching tolerance is looser.
@@ -24,19 +32,36 @@ What is compared (the same run, float64):
 Accuracy: each is measured against a tight reference (``solve_ivp`` DOP853, rtol 1e-12) on the sample,
 as the worst, over the sample and the six blocks (y, y_m, K, L, K_f, L_f), of ``max |x - x_ref| / max
 |x_ref|`` in the block. The baseline time quoted for a jaxctl row is that of the loosest tested rtol
-that is at least as accurate ("matching rtol"). Float32 runs the continuous loop on the sample in a
-subprocess with x64 off and reports finiteness and the same error.
+that is at least as accurate ("matching rtol"). "speedup CPU s" divides process CPU time (all threads)
+instead of wall time: the work ratio, less sensitive to other jobs on the cores. Float32 runs the
+continuous loop on the sample in a subprocess with x64 off and reports finiteness and the same error.
 
-Measured (2-core CPU shared with other jobs, December 2026; ``--cpu-devices 2 --chunks 512``):
-jaxctl continuous loop 41.6 s for the 10,000 (4.2 ms each, 5.6e-11 from the reference) against 274 ms
-per scenario for solve_ivp at rtol 1e-11 (1.5e-11; 2,741 s extrapolated from 8): **66x**; one CPU
-device, chunk 512: 84 s, 42x (chunk 2048: 103 s). The 300x goal is not reached on this CPU. The
-study's sampled-data loop (44.6 s) sits 1.9e-2 from the continuous loop (the hold error at
-gamma = 40, sigma = 1e8), which solve_ivp matches at rtol 1e-3 (28 ms each): 6x. Float32: finite, but
-the gains K, K_f end up to 200 % off (outputs 1.5 %), so the study refuses float32
-(:func:`jaxctl.studies.mrmrac_sweep.require_float64`).
+Where the time goes (profiled on chunks of 128-512 scenarios x 500-1000 steps, one device): under
+``vmap`` the RK4 step of the 34-state loop compiles to 75 fusions and 16 batched small matrix products
+(batch-major), 1.26 us per scenario-step. Batch-last, with the products written as broadcast
+multiply-adds, the step is 15 fusions and no matrix product: 160 ns per scenario-step without the
+disturbance, +250 ns with its 48 sines per step (8 harmonics x 2 channels x 3 distinct RK4 stage times)
+through :func:`vector_sin` and +700 ns through libm ``sin``, which XLA:CPU calls per element for float64
+(~12 ns each): the disturbance costs more than the closed loop. Block sizes 80-1000 measured alike
+within the noise (200 and 400 are run); ``lax.scan`` unrolling (4) was slower; XLA:CPU's preferred
+vector width 512 (``--vector-width``, AVX-512 here) gave ~25 % on the batch-last rows.
 
-    python benchmarks/mrac.py [--scenarios 10000] [--sample 8] [--chunks 512,2048] [--cpu-devices 2] [--json]
+Measured (2-core CPU shared with other jobs, load average 5-8, December 2026; ``python
+benchmarks/mrac.py --cpu-devices 2``, defaults otherwise): batch-last with :func:`vector_sin`, blocks of
+200: **11.45 s** for the 10,000 (5.6e-11 from the reference, final states within 2.2e-13 of the vmap
+row) against 348 ms per scenario for solve_ivp at rtol 1e-11 (1.5e-11; 3,481 s extrapolated from 8, the
+faster of its two timings; 428 ms in the other): **304x** wall clock, 207x in CPU time (jaxctl 11.2
+CPU s, solve_ivp 233 ms CPU per scenario). Blocks of 400: 13.9 s, 251x. Same run: batch-last with libm
+``sin`` 57.4 s (61x); vmap per scenario 79.4 s (44x). Two earlier runs of the same command under heavier
+load gave 18.4 s / 527x (solve_ivp then at 968 ms per scenario) and 21.0 s / 134x (280 ms): the
+wall-clock ratio on this shared machine moves by 2x with the load, the CPU-time ratio less. The 300x
+goal is reached in the run above, not with margin. The study's sampled-data loop (201.6 s, vmap, not
+batch-last) sits 1.9e-2 from the continuous loop (the hold error at gamma = 40, sigma = 1e8), which
+solve_ivp matches at rtol 1e-3: 2.7x. Float32: finite, but the gains K, K_f end up to 200 % off
+(outputs 1.5 %), so the study refuses float32 (:func:`jaxctl.studies.mrmrac_sweep.require_float64`).
+
+    python benchmarks/mrac.py [--scenarios 10000] [--sample 8] [--chunks 512] [--blocks 200,400]
+        [--cpu-devices 2] [--vector-width 512] [--json]
 """
 
 from __future__ import annotations
@@ -51,6 +76,9 @@ import time
 if "--cpu-devices" in sys.argv:  # before JAX creates its CPU client
     _n = sys.argv[sys.argv.index("--cpu-devices") + 1]
     os.environ["XLA_FLAGS"] = f"{os.environ.get('XLA_FLAGS', '')} --xla_force_host_platform_device_count={_n}"
+_w = sys.argv[sys.argv.index("--vector-width") + 1] if "--vector-width" in sys.argv else "512"
+if _w != "0":  # XLA:CPU vectorises for 256 bits by default; 512 uses AVX-512 where there is one
+    os.environ["XLA_FLAGS"] = f"{os.environ.get('XLA_FLAGS', '')} --xla_cpu_prefer_vector_width={_w}"
 
 import jax  # noqa: E402
 
@@ -61,6 +89,7 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 import jaxctl  # noqa: E402
+from jaxctl._fastmath import sin as vector_sin  # noqa: E402
 from jaxctl._report import dumps, format_table  # noqa: E402
 from jaxctl.controllers._mrac import MRACVariables, mrac_params, mrac_rates  # noqa: E402
 from jaxctl.plants import PLASMA_U_MAX, PLASMA_U_MIN  # noqa: E402
@@ -110,6 +139,74 @@ class ClosedLoop:
         return x
 
 
+def _mv(a, v):
+    """``a @ v`` per batch member for ``a (p, q[, b])`` and batch-last ``v (q, b)``, written out."""
+    a = a if a.ndim == 3 else a[..., None]
+    return sum(a[:, j] * v[j] for j in range(a.shape[1]))
+
+
+class BlockLoop:
+    """``b`` continuous closed loops as ONE jaxctl plant, batch-last: its state ``(34 b,)`` is the
+    ``(34, b)`` array of the loops' states (rows in :data:`BLOCKS` order) flattened, so every operation
+    of a step is element-wise over the fast axis ``b`` and XLA fuses a step into a few vectorised loops.
+
+    The same equations as :class:`ClosedLoop`: :func:`jaxctl.controllers.mrac_rates` (eqs. 2, 10, 13)
+    evaluated batch-last, the plant of eq. (1) as :meth:`PlasmaSpray.dynamics` (``A (y - ybar) + B (u -
+    ubar) + d``, with ``A, B, ybar, ubar`` read from the plant) and the scenarios' disturbances
+    (:func:`scenario_disturbance`: the sum of sines of :func:`jaxctl.signals.smooth_random`, same keys)
+    with ``sin`` = ``sin_fn``. Random scenarios only (index >= 1).
+    """
+
+    discrete, n_u, n_d = False, 0, 0
+
+    def __init__(self, theta, scenario, sin_fn=vector_sin):
+        self.b = theta.shape[0]
+        self.n_x = self.n_y = 34 * self.b
+        self.plant, _ = M.plant_and_start()
+        gamma, sigma, lam = jnp.exp(theta).T
+        lam_41 = jnp.asarray(np.diag(M.LAMBDA_41))[:, :, None]
+        self.params = mrac_params(M.A_M, M.B_M, M.LAMBDA_41)._replace(
+            Lambda=lam_41 * gamma, sigma=sigma, lam=lam
+        )  # Lambda (3, 3, b) = diag(gamma * LAMBDA_41), sigma (b,), lam (b,): batch-last
+        keys = jax.vmap(lambda i: jax.random.fold_in(jax.random.key(0), i))(scenario)
+        amps = jnp.array([S.RANDOM_INJECTION, S.RANDOM_ARC])
+        sig = jax.vmap(lambda k: jaxctl.signals.smooth_random(k, 2, amps, S.RANDOM_BANDWIDTH, start=T_DIST))(
+            keys
+        )
+        self.amp, self.freq, self.phase = (  # (16, b): harmonic h of channel c in row 2 h + c
+            jnp.moveaxis(a, 0, -1).reshape(-1, self.b) for a in (sig.amplitude, sig.frequency, sig.phase)
+        )
+        self.start, self.sin = sig.start, sin_fn
+        self.r = jnp.asarray(M.R_DES)
+        self.lo, self.hi = jnp.asarray(PLASMA_U_MIN)[:, None], jnp.asarray(PLASMA_U_MAX)[:, None]
+
+    def disturbance(self, t):
+        """``d (2, b)`` at ``t``: ``-A (s_inj w_inj + s_arc w_arc)`` (as ``mrmrac.disturbance``)."""
+        terms = self.amp * self.sin(self.freq * t + self.phase)  # (16, b): the harmonics
+        w = sum(terms[2 * h : 2 * h + 2] for h in range(terms.shape[0] // 2))  # (2, b)
+        w = jnp.where(t >= self.start, w, 0.0)
+        dy = (
+            jnp.asarray(M.INJECTION_SENSITIVITY)[:, None] * w[0]
+            + jnp.asarray(M.ARC_SENSITIVITY)[:, None] * w[1]
+        )
+        return -_mv(self.plant.A, dy)
+
+    def dynamics(self, x, u, t, d):
+        X = x.reshape(34, self.b)
+        b = {k: X[i:j] for k, (i, j) in BLOCKS.items()}
+        y = b["y"]
+        v = MRACVariables(b["y_m"], b["K"].reshape(3, 2, -1), b["L"].reshape(3, 3, -1),
+                          b["K_f"].reshape(3, 2, -1), b["L_f"].reshape(3, 3, -1))  # fmt: skip
+        u = jnp.clip(-_mv(v.K, y) + sum(v.L[:, j] * self.r[j] for j in range(3)), self.lo, self.hi)  # eq. (5)
+        p = self.plant
+        dy = _mv(p.A, y - p.y_nominal[:, None]) + _mv(p.B, u - p.u_nominal[:, None]) + self.disturbance(t)
+        dv = mrac_rates(self.params, v, y, self.r)
+        return jnp.concatenate([dy] + [a.reshape(-1, self.b) for a in dv]).reshape(-1)
+
+    def output(self, x, u, t):
+        return x
+
+
 def initial_state(dtype=None):
     _, y0 = M.plant_and_start()
     z, L0 = jnp.zeros(6, y0.dtype), jnp.asarray(M.L0.ravel(), y0.dtype)
@@ -126,6 +223,27 @@ def continuous_fn(member):
     dist = S.scenario_disturbance(plant, member["scenario"], T_DIST)
     x0 = initial_state(loop.params.A_m.dtype)
     return jaxctl.simulate(loop, _null_controller(), x0, None, dist, M.DT, STEPS).x_final
+
+
+def _block_fn(sin_fn):
+    def fn(member):
+        loop = BlockLoop(member["theta"], member["scenario"], sin_fn)
+        x0 = jnp.tile(initial_state(loop.params.A_m.dtype)[:, None], (1, loop.b)).reshape(-1)
+        x = jaxctl.simulate(loop, _null_controller(), x0, None, None, M.DT, STEPS).x_final
+        return x.reshape(34, loop.b).T
+
+    return fn
+
+
+block_fn = _block_fn(vector_sin)  # module-level functions: sweep caches one compilation per function
+block_fn_libm_sin = _block_fn(jnp.sin)
+
+
+def blocks(b: dict[str, np.ndarray], size: int) -> dict[str, np.ndarray]:
+    """``b`` cut into blocks of ``size`` members (the last padded with its last member)."""
+    n = len(b["scenario"])
+    idx = np.minimum(np.arange(-(-n // size) * size), n - 1).reshape(-1, size)
+    return {k: v[idx] for k, v in b.items()}
 
 
 def sampled_fn(member):
@@ -219,9 +337,11 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenarios", type=int, default=10_000)
     parser.add_argument("--sample", type=int, default=8, help="scenarios timed with solve_ivp")
-    parser.add_argument("--chunks", default="512,2048", help="sweep chunk sizes tried (continuous)")
+    parser.add_argument("--chunks", default="512", help="sweep chunk sizes tried (continuous, vmap)")
+    parser.add_argument("--blocks", default="200,400", help="scenarios per block tried (batch-last rows)")
     parser.add_argument("--rtols", default="1e-3,1e-5,1e-7,1e-9,1e-11")
     parser.add_argument("--cpu-devices", type=int, default=1, help="CPU devices sweep shards over")
+    parser.add_argument("--vector-width", type=int, default=512, help="XLA:CPU preferred vector width (bits)")
     parser.add_argument("--json", action="store_true")
     parser.add_argument("--float32-worker", default=None, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
@@ -236,66 +356,99 @@ def main(argv=None) -> int:
     # Reference and solve_ivp at each tolerance on the sample.
     ref = np.stack([solve(b["theta"][i], b["scenario"][i], 1e-12, "DOP853") for i in idx])
     ivp = {}
-    for rtol in (float(r) for r in args.rtols.split(",")):
-        t0 = time.perf_counter()
-        xs = np.stack([solve(b["theta"][i], b["scenario"][i], rtol) for i in idx])
-        per = (time.perf_counter() - t0) / len(idx)
-        ivp[rtol] = {"s_per_scenario": per, "error": error(xs, ref)}
-        say(f"solve_ivp rtol {rtol:g}: {1e3 * per:.1f} ms per scenario, error {ivp[rtol]['error']:.2e}")
+
+    def time_solve_ivp():  # run twice, before and after the jaxctl rows (the machine's load drifts)
+        for rtol in (float(r) for r in args.rtols.split(",")):
+            t0, c0 = time.perf_counter(), time.process_time()
+            xs = np.stack([solve(b["theta"][i], b["scenario"][i], rtol) for i in idx])
+            per, cpu = (time.perf_counter() - t0) / len(idx), (time.process_time() - c0) / len(idx)
+            v = ivp.setdefault(rtol, {"s_per_scenario_runs": [], "cpu_s_per_scenario_runs": [],
+                                      "error": error(xs, ref)})  # fmt: skip
+            v["s_per_scenario_runs"].append(per)
+            v["cpu_s_per_scenario_runs"].append(cpu)
+            v["s_per_scenario"] = min(v["s_per_scenario_runs"])  # the faster: a conservative baseline
+            v["cpu_s_per_scenario"] = min(v["cpu_s_per_scenario_runs"])
+            say(f"solve_ivp rtol {rtol:g}: {1e3 * per:.1f} ms per scenario, error {v['error']:.2e}")
+
+    time_solve_ivp()
 
     def matching(err):
         ok = [r for r, v in ivp.items() if v["error"] <= err]
         return max(ok) if ok else min(ivp)
 
-    # jaxctl: chunk sizes on the continuous loop, then the sampled-data loop at the best chunk.
+    # jaxctl: the continuous loop per scenario (vmap) at each chunk size and batch-last in blocks (libm sin
+    # at the first block size, the vectorised sin at each), then the sampled-data loop at the best chunk.
     rows, figures = [], {"scenarios": n, "steps": STEPS, "dt_ms": M.DT, "sample": idx, "solve_ivp": {},
                          "jaxctl": {}, "devices": len(jax.devices())}  # fmt: skip
-    runs = [("continuous loop RK4", continuous_fn, int(c)) for c in args.chunks.split(",")]
-    best_chunk = None
-    for name, fn, chunk in runs + [("sampled-data loop (study)", sampled_fn, None)]:
+    figures["xla_flags"] = os.environ.get("XLA_FLAGS", "")
+    if 0 in b["scenario"]:
+        raise ValueError("the batch-last rows take random scenarios only (index >= 1)")
+    sample_loop = BlockLoop(b["theta"][idx], b["scenario"][idx])  # the sines' arguments over the horizon
+    freq, phase = np.asarray(sample_loop.freq), np.asarray(sample_loop.phase)
+    arg = np.stack([freq * t + phase for t in np.linspace(0.0, HORIZON, 1001)])
+    sin_dev = float(np.max(np.abs(np.asarray(jax.jit(vector_sin)(arg)) - np.sin(arg)) / np.spacing(1.0)))
+    figures["vector_sin_max_deviation_eps"] = sin_dev  # max |vector_sin - np.sin| / 2.2e-16 on the sample
+    if sin_dev > 2:
+        raise AssertionError(f"vector_sin deviates from np.sin by {sin_dev} eps")
+    n_dev = len(jax.devices())
+    sizes = [int(c) for c in args.blocks.split(",")] if args.blocks else []
+    runs = [
+        ("continuous loop RK4, vmap per scenario", continuous_fn, int(c), None)
+        for c in args.chunks.split(",")
+    ]
+    runs += (
+        [("continuous loop RK4, batch-last, libm sin", block_fn_libm_sin, n_dev, sizes[0])] if sizes else []
+    )
+    runs += [("continuous loop RK4, batch-last, vectorised sin", block_fn, n_dev, size) for size in sizes]
+    best_chunk, finals = None, {}
+    for name, fn, chunk, size in runs + [("sampled-data loop (study)", sampled_fn, None, None)]:
         chunk = best_chunk if chunk is None else chunk
+        data = b if size is None else blocks(b, size)  # size: scenarios per block, chunk: blocks per call
         t0 = time.perf_counter()  # compile (and run) on one chunk: the same shapes as the timed run
-        head = jax.tree.map(lambda a, c=chunk: a[:c], b)
+        head = jax.tree.map(lambda a, c=chunk: a[:c], data)
         jaxctl.sweep(fn, head, chunk_size=chunk, progress=False)
         first = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        x = jaxctl.sweep(fn, b, chunk_size=chunk, progress=not args.json, label=f"{name} chunk {chunk}")
-        t = time.perf_counter() - t0
-        err = error(x[idx], ref)
-        r = matching(err)
-        base = ivp[r]["s_per_scenario"] * n
-        key = f"{name}, chunk {chunk}"
-        figures["jaxctl"][key] = {"s": t, "first_call_s": first, "error": err, "matching_rtol": r,
-                                  "solve_ivp_s_extrapolated": base, "speedup": base / t}  # fmt: skip
-        tight = err < min(v["error"] for v in ivp.values())  # more accurate than every tested rtol
-        figures["jaxctl"][key]["more_accurate_than_all_rtols"] = bool(tight)
-        rows.append(
-            [
-                f"jaxctl {key}",
-                t,
-                1e6 * t / n,
-                first - t * min(chunk, n) / n,
-                err,
-                f"{r:g}" + (" (*)" if tight else ""),
-                base,
-                base / t,
-            ]
-        )
-        if name.startswith("continuous") and (best_chunk is None or t < figures["jaxctl"][
+        key = f"{name}, chunk {chunk}" if size is None else f"{name}, blocks of {size}"
+        t0, c0 = time.perf_counter(), time.process_time()
+        x = jaxctl.sweep(fn, data, chunk_size=chunk, progress=not args.json, label=key)
+        t, cpu = time.perf_counter() - t0, time.process_time() - c0
+        x = x.reshape(-1, 34)[:n]
+        finals[key] = x
+        per_call = min(chunk, n) if size is None else min(chunk * size, n)
+        figures["jaxctl"][key] = {"s": t, "cpu_s": cpu, "first_call_s": first,
+                                  "compile_s": first - t * per_call / n,
+                                  "error": error(x[idx], ref)}  # fmt: skip
+        per = next((v for k, v in finals.items() if k.startswith("continuous loop RK4, vmap")), None)
+        if size is not None and per is not None:  # agreement with the per-scenario loop, all n final states
+            figures["jaxctl"][key]["max_deviation_from_vmap_row"] = error(x, per)
+        if size is None and name.startswith("continuous") and (best_chunk is None or t < figures["jaxctl"][
                 f"{name}, chunk {best_chunk}"]["s"]):  # fmt: skip
             best_chunk = chunk
-        say(f"{key}: {t:.2f} s, error {err:.2e}")
+        say(f"{key}: {t:.2f} s, error {figures['jaxctl'][key]['error']:.2e}")
+    time_solve_ivp()
+    for key, v in figures["jaxctl"].items():
+        r = matching(v["error"])
+        base = ivp[r]["s_per_scenario"] * n
+        tight = v["error"] < min(w["error"] for w in ivp.values())  # more accurate than every tested rtol
+        cpu_base = ivp[r]["cpu_s_per_scenario"] * n
+        v.update(matching_rtol=r, solve_ivp_s_extrapolated=base, speedup=base / v["s"],
+                 speedup_cpu_time=cpu_base / v["cpu_s"],
+                 more_accurate_than_all_rtols=bool(tight))  # fmt: skip
+        rows.append([f"jaxctl {key}", v["s"], v["cpu_s"], v["compile_s"], v["error"],
+                     f"{r:g}" + (" (*)" if tight else ""), base, base / v["s"],
+                     cpu_base / v["cpu_s"]])  # fmt: skip
     for rtol, v in ivp.items():
         figures["solve_ivp"][f"{rtol:g}"] = v
         rows.append(
             [
-                f"scipy solve_ivp RK45 rtol {rtol:g} ({len(idx)} timed)",
+                f"scipy solve_ivp RK45 rtol {rtol:g} ({len(idx)} timed, faster of 2 runs)",
                 v["s_per_scenario"] * n,
-                1e6 * v["s_per_scenario"],
+                v["cpu_s_per_scenario"] * n,
                 0.0,
                 v["error"],
                 f"{rtol:g}",
                 v["s_per_scenario"] * n,
+                1.0,
                 1.0,
             ]
         )
@@ -317,14 +470,20 @@ def main(argv=None) -> int:
     if args.json:
         print(dumps(figures))
         return 0
-    head = ["tool", "total s", "us / scenario", "compile s", "error vs ref", "matching rtol",
-            "solve_ivp s (extrap.)", "speedup"]  # fmt: skip
+    head = ["tool", "total s", "CPU s", "compile s", "error vs ref", "matching rtol",
+            "solve_ivp s (extrap.)", "speedup", "speedup CPU s"]  # fmt: skip
     title = (f"MR-MRAC plasma spray: {n} closed loops x {STEPS} steps of {M.DT} ms, float64, after "
              f"compilation; error = worst block-relative final-state deviation from DOP853 rtol 1e-12 on "
              f"{len(idx)} scenarios")  # fmt: skip
     print(format_table(head, rows, title))
     if any(v["more_accurate_than_all_rtols"] for v in figures["jaxctl"].values()):
         print("(*) more accurate than solve_ivp at every tested rtol: that speedup is a lower bound")
+    for key, v in figures["jaxctl"].items():
+        if "max_deviation_from_vmap_row" in v:
+            print(f"{key}: final states within {v['max_deviation_from_vmap_row']:.2g} (block-relative) of "
+                  f"the vmap-per-scenario row on all {n} scenarios")  # fmt: skip
+    print(f"vector_sin: within {figures['vector_sin_max_deviation_eps']:.3g} x 2.2e-16 of np.sin on the "
+          "sample's arguments")  # fmt: skip
     f32 = figures["float32"]
     print(
         f"\nfloat32 (continuous loop, {len(idx)} scenarios): "

@@ -27,8 +27,9 @@ joints and one bone length), so the finite-difference Jacobian costs a few hundr
 
 jaxctl runs :func:`jaxctl.pose.reconstruct` in two configurations of the study
 (:data:`jaxctl.studies.pose.CONFIGS`): its defaults (LRF rank 6, one-pass SARF) and the study's LRF
-rank 1; both scored at the final stage (SARF) and, for reference, at the puppet-II stage. Times are wall-clock seconds of
-one call from the same run (jaxctl's include compilation: it is one sequence, not a repeated kernel).
+rank 1; both scored at the final stage (SARF) and, for reference, at the puppet-II stage. Times are
+wall-clock seconds of one call from the same run (jaxctl's include compilation: it is one sequence, not
+a repeated kernel).
 
     python benchmarks/pose_baseline.py [--frames 210] [--seed 0] [--noise-px 1.0] [--json]
 """

@@ -15,6 +15,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
+from . import _fastmath
 from ._plant import pytree_dataclass
 
 __all__ = [
@@ -98,7 +99,7 @@ class SumOfSines(Signal):
     start: jax.Array
 
     def __call__(self, t):
-        s = jnp.sum(self.amplitude * jnp.sin(self.frequency * t + self.phase), axis=0)
+        s = jnp.sum(self.amplitude * _fastmath.sin(self.frequency * t + self.phase), axis=0)
         return self.offset + jnp.where(t >= self.start, s, jnp.zeros_like(s))
 
 

@@ -6,7 +6,8 @@ from pathlib import Path
 
 import pytest
 
-PACKAGES = ["jaxctl", "jaxctl.controllers", "jaxctl.filters", "jaxctl.plants", "jaxctl.pose", "jaxctl.solvers"]
+PACKAGES = ["jaxctl", "jaxctl.controllers", "jaxctl.filters", "jaxctl.plants", "jaxctl.pose"]
+PACKAGES += ["jaxctl.solvers"]
 
 
 @pytest.mark.parametrize("name", PACKAGES)

@@ -227,8 +227,45 @@ def mrac_params(
     return MRACParams(A_m, B_m, Lambda, P, sigma, lam, jnp.asarray(sgn_l, dtype))
 
 
+#: Contractions over at most this many terms are written out as broadcast multiply-adds (XLA fuses them
+#: with the surrounding element-wise work); longer ones go to ``einsum``.
+_UNROLL_MAX = 8
+
+
+def _lift(a: jax.Array, core: int, nb: int) -> jax.Array:
+    """``a`` with ``core`` leading axes and either no batch axes or ``nb`` trailing ones, as ``core + nb``
+    axes (singleton batch axes added), so batch-last arrays broadcast against it."""
+    a = jnp.asarray(a)
+    extra = a.ndim - core
+    if extra not in (0, nb):
+        raise ValueError(f"expected {core} core axes and 0 or {nb} trailing batch axes, got shape {a.shape}")
+    return a.reshape(a.shape + (1,) * (nb - extra))
+
+
+def _contract(a: jax.Array, b: jax.Array, nb: int) -> jax.Array:
+    """``c[i, ...] = sum_j a[i, j, *S] b[j, ..., *S]`` for lifted ``a (p, q, *S)`` and ``b (q, [r,] *S)``
+    (``nb = len(S)`` batch axes last): ``a @ b`` per batch member."""
+    rest = b.ndim - 1 - nb  # 0: matrix-vector, 1: matrix-matrix
+    q = a.shape[1]
+    if q > _UNROLL_MAX:
+        return jnp.einsum("ij...,j...->i...", a, b) if rest == 0 else jnp.einsum("ij...,jk...->ik...", a, b)
+    out = None
+    for j in range(q):
+        aj = a[:, j]
+        term = (aj[:, None] if rest else aj) * b[j]
+        out = term if out is None else out + term
+    return out
+
+
 def mrac_rates(params: MRACParams, x: MRACVariables, y: jax.Array, r: jax.Array) -> MRACVariables:
     """Time derivatives of the reference model and the gains, eqs. (2), (10) and (13).
+
+    Batch-last: every array may carry the same trailing batch axes ``S`` (``y (n, *S)``, ``K (m, n, *S)``,
+    ``Lambda (m, m, *S)``, ``sigma (*S)``, ...), and any of them may omit them (shared by the batch), so a
+    block of closed loops evaluates as one element-wise program with the batch in the fast (last) axis.
+    Small products are written out as broadcast multiply-adds rather than matrix products, so XLA fuses
+    them with the rest of the law: batch-last, a closed-loop RK4 step becomes a few vectorised loops and no
+    matrix product (``benchmarks/mrac.py``); under ``vmap`` they measured as fast as the matrix products.
 
     Args:
         params: :class:`MRACParams`.
@@ -237,20 +274,35 @@ def mrac_rates(params: MRACParams, x: MRACVariables, y: jax.Array, r: jax.Array)
         r: ``(m,)`` reference.
 
     Returns:
-        :class:`MRACVariables` of derivatives (per time unit).
+        :class:`MRACVariables` of derivatives (per time unit), each of shape ``(core..., *S)`` (``S = ()``
+        when no input is batched).
+
+    Raises:
+        ValueError: if an array has batch axes that are neither absent nor ``len(S)`` trailing axes.
     """
     p = params
-    e = y - x.y_m
-    w = p.sgn_l * (p.B_m.T @ (p.P @ e))  # (m,): sgn(l) B_m^T P~ e
-    dK = p.Lambda @ (jnp.outer(w, y) - p.sigma * (x.K - x.K_f))
-    dL = p.Lambda @ (-jnp.outer(w, r) - p.sigma * (x.L - x.L_f))
-    return MRACVariables(
-        y_m=p.A_m @ x.y_m + p.B_m @ r,
+    y, r = jnp.asarray(y), jnp.asarray(r)
+    core = [(y, 1), (r, 1), (x.y_m, 1), (x.K, 2), (x.L, 2), (x.K_f, 2), (x.L_f, 2), (p.A_m, 2),
+            (p.B_m, 2), (p.Lambda, 2), (p.P, 2), (p.sigma, 0), (p.lam, 0), (p.sgn_l, 0)]  # fmt: skip
+    nb = max(jnp.ndim(a) - c for a, c in core)
+    y, r, ym = (_lift(a, 1, nb) for a in (y, r, x.y_m))
+    K, L, K_f, L_f = (_lift(a, 2, nb) for a in (x.K, x.L, x.K_f, x.L_f))
+    A_m, B_m, Lam, P = (_lift(a, 2, nb) for a in (p.A_m, p.B_m, p.Lambda, p.P))
+    sigma, lam, sgn_l = (_lift(a, 0, nb) for a in (p.sigma, p.lam, p.sgn_l))
+    S = np.broadcast_shapes(*(a.shape[a.ndim - nb :] for a in (y, r, ym, K, L, K_f, L_f, A_m, B_m, Lam, P,
+                                                              sigma, lam, sgn_l)))  # fmt: skip
+    e = y - ym
+    w = sgn_l * _contract(jnp.swapaxes(B_m, 0, 1), _contract(P, e, nb), nb)  # (m,): sgn(l) B_m^T P~ e
+    dK = _contract(Lam, w[:, None] * y[None, :] - sigma * (K - K_f), nb)
+    dL = _contract(Lam, -w[:, None] * r[None, :] - sigma * (L - L_f), nb)
+    out = MRACVariables(
+        y_m=_contract(A_m, ym, nb) + _contract(B_m, r, nb),
         K=dK,
         L=dL,
-        K_f=p.lam * (x.K - x.K_f),
-        L_f=p.lam * (x.L - x.L_f),
+        K_f=lam * (K - K_f),
+        L_f=lam * (L - L_f),
     )
+    return MRACVariables(*(jnp.broadcast_to(d, d.shape[: d.ndim - nb] + S) for d in out))
 
 
 def _bounds(name: str, bounds, shape, dtype):

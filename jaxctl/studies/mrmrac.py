@@ -50,6 +50,7 @@ ARC_SENSITIVITY = np.array([0.4, 8.0])  # open-loop (dv m/s, dT K) per V of arc 
 INJECTION_STEP = 100.0  # cm/s (Fig. 4, 5)
 BAND = 0.1 * np.abs(INJECTION_SENSITIVITY * INJECTION_STEP)  # (0.3 m/s, 5 K)
 HF_CUTOFF = 2.0  # rad/ms
+PLOT_LABELS = ["v [m/s]", "T [K]", "P Ar [slm]", "Q H2 [slm]", "I [A]"]  # the panels of Figs. 4-6
 
 FIG4 = (
     [("MRAC", 1.0, 0.0, 0.0), ("MRAC", 5.0, 0.0, 0.0), ("MRAC", 20.0, 0.0, 0.0)]
@@ -94,12 +95,6 @@ def hf_energy(u: jax.Array) -> jax.Array:
     z = (u - lo) / (hi - lo)
     z = jnp.concatenate([z, z[::-1]], axis=0)  # even extension: periodic without a jump
     return jnp.sum(metrics.high_frequency_energy(z, DT, HF_CUTOFF)) / 2
-
-
-def _osc_energy(x: jax.Array) -> jax.Array:
-    """Energy (K^2 ms) of ``x (T,)`` above the reference-model bandwidth 0.5 rad/ms (even extension)."""
-    z = jnp.concatenate([x, x[::-1]])
-    return metrics.high_frequency_energy(z, DT, 0.5) / 2
 
 
 def rejection_time(err: jax.Array, t_dist: float) -> jax.Array:
@@ -149,63 +144,6 @@ def _d_eff_max(plant, dist, steps):
     return float(jnp.max(jnp.linalg.norm(d + c, axis=1))), float(jnp.max(jnp.linalg.norm(d, axis=1)))
 
 
-def _sec42_fn(horizon_ms: float):
-    """Fig. 5 (set-point steps + injection step, MRAC vs MR-MRAC) and Fig. 6 (combined disturbances)."""
-    plant, y0 = plant_and_start()
-    steps = int(round(horizon_ms / DT))
-    t1, t2 = 0.3 * horizon_ms, 0.6 * horizon_ms
-    cases = {  # (set-point change at t1 (dv, dT), injection step at t2)
-        "a: v up, T down": (np.array([5.0, -50.0]), INJECTION_STEP),
-        "b: v down, T up": (np.array([-5.0, 50.0]), INJECTION_STEP),
-    }
-    lam42 = jnp.asarray(LAMBDA_42)
-
-    def fig5(dr, sigma, lam):
-        ref = signals.constant(R_DES) + signals.step(t1, jnp.concatenate([dr, jnp.zeros(1)]))
-        dist = disturbance(plant, injection=signals.step(t2, INJECTION_STEP))
-        traj = closed_loop(plant, y0, lam42, sigma, lam, ref, dist, steps)
-        cs = traj.controller_state
-        k1 = int(round(t1 / DT))
-        return {
-            "y": traj.y[::10],
-            "y_m": cs.y_m[::10],
-            "u": cs.u[::10],
-            "max_abs_e": jnp.max(jnp.abs(cs.e[k1:]), axis=0),
-            "iae_e": metrics.iae(cs.e[k1:], DT),
-            "t_osc": _osc_energy(traj.y[k1:, 1]),
-            "hf_energy": hf_energy(cs.u),
-            "u_cmd_min": jnp.min(cs.u, axis=0),
-            "u_cmd_max": jnp.max(cs.u, axis=0),
-        }
-
-    inj = signals.SumOfSines(  # base 1100 cm/s + five sines near 0.5 rad/ms (the offset is the change)
-        jnp.array([[30.0], [20.0], [25.0], [15.0], [10.0]]),
-        jnp.array([[0.42], [0.47], [0.5], [0.55], [0.61]]),
-        jnp.array([[0.0], [1.0], [2.0], [3.0], [4.0]]),
-        jnp.zeros(1),
-        jnp.asarray(t1),
-    )
-    arc = signals.step(t2, -2.0) + signals.sine(0.5, 0.3, t0=t2)
-
-    def fig6(sigma, lam):
-        dist = disturbance(plant, injection=inj, arc=arc)
-        traj = closed_loop(plant, y0, lam42, sigma, lam, signals.constant(R_DES), dist, steps)
-        err = traj.y - jnp.asarray(R_DES[:2])
-        k1 = int(round(t1 / DT))
-        dy_open = jax.vmap(lambda t: -jnp.linalg.solve(plant.A, dist(t)))(traj.t)  # quasi-static open loop
-        return {
-            "y": traj.y[::10],
-            "u": traj.controller_state.u[::10],
-            "dy_open": dy_open[::10],
-            "max_abs_err": jnp.max(jnp.abs(err[k1 + int(10 / DT) :]), axis=0),
-            "max_abs_open": jnp.max(jnp.abs(dy_open[k1:]), axis=0),
-            "u_cmd_min": jnp.min(traj.controller_state.u, axis=0),
-            "u_cmd_max": jnp.max(traj.controller_state.u, axis=0),
-        }
-
-    return cases, jax.jit(jax.vmap(fig5)), jax.jit(fig6), (t1, t2)
-
-
 def run(
     out: str | Path | None = "jaxctl-out",
     progress: bool = True,
@@ -215,8 +153,9 @@ def run(
     sec42_horizon_ms: float | None = 150.0,
     sweep: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
-    """Reproduce Fig. 4 (and Figs. 5, 6 unless ``sec42_horizon_ms`` is None) as numbers and plots, then the
-    dense sweep and gradient tuning of :mod:`jaxctl.studies.mrmrac_sweep`.
+    """Reproduce Fig. 4 (and Figs. 5, 6 of :mod:`jaxctl.studies.mrmrac_sec42` unless ``sec42_horizon_ms``
+    is None) as numbers and plots, then the dense sweep of :mod:`jaxctl.studies.mrmrac_sweep` and the
+    gradient tuning of :mod:`jaxctl.studies.mrmrac_tuning`.
 
     Args:
         out: folder for ``mrmrac_fig4.png`` (and ``mrmrac_fig5.png``, ``mrmrac_fig6.png``,
@@ -224,7 +163,7 @@ def run(
         progress: print a line per stage (and the sweep's progress bar) on stderr.
         horizon_ms: Fig. 4 run length (ms); ``t_dist_ms``: time of its injection-velocity step.
         sec42_horizon_ms: Section 4.2 run length (ms), or ``None`` to skip it.
-        sweep: keyword arguments of :func:`jaxctl.studies.mrmrac_sweep.run_sweep_and_tuning`
+        sweep: keyword arguments of :func:`jaxctl.studies.mrmrac_tuning.run_sweep_and_tuning`
             (``grid_values``, ``scenarios``, ``horizon_ms``, ``t_dist_ms``, ``tune_steps``,
             ``tune_scenarios``, ``chunk_size``, ``seed``); ``{}`` or ``None`` runs the defaults, ``False``
             skips the sweep. Default: Fig. 4's values as a 3 x 3 x 3 grid x 4 scenarios (108 closed loops
@@ -322,52 +261,20 @@ def run(
     }
     traces = {"fig4": res}
     if sec42_horizon_ms is not None:
-        t0 = time.perf_counter()
-        cases, f5, f6, (t1, t2) = _sec42_fn(sec42_horizon_ms)
-        drs = jnp.asarray(np.repeat(np.stack([c[0] for c in cases.values()]), 2, axis=0))
-        sig = jnp.asarray([0.0, 1e8] * len(cases))
-        lms = jnp.asarray([0.0, 1.0] * len(cases))
-        r5 = jax.tree.map(np.asarray, f5(drs, sig, lms))
-        r6 = jax.tree.map(np.asarray, f6(jnp.asarray(1e8), jnp.asarray(1.0)))
-        say(f"Sec. 4.2: 5 closed loops of {sec42_horizon_ms:g} ms in {time.perf_counter() - t0:.1f} s")
-        traces.update(fig5=r5, fig6=r6, sec42_times=(t1, t2), cases=list(cases))
-        fig5_rows = []
-        for i, case in enumerate(np.repeat(list(cases), 2)):
-            fig5_rows.append({
-                "case": str(case), "scheme": "MRAC" if i % 2 == 0 else "MR-MRAC",
-                "max_abs_e_v": float(r5["max_abs_e"][i][0]), "max_abs_e_T": float(r5["max_abs_e"][i][1]),
-                "iae_e_T": float(r5["iae_e"][i][1]), "hf_energy": float(r5["hf_energy"][i]),
-                "T_osc_energy": float(r5["t_osc"][i]),
-            })  # fmt: skip
-        figures["sec42"] = {
-            "fig5": fig5_rows,
-            "fig6": {
-                "max_abs_err": r6["max_abs_err"].tolist(),
-                "max_abs_open_loop_shift": r6["max_abs_open"].tolist(),
-                "u_cmd_min": r6["u_cmd_min"].tolist(),
-                "u_cmd_max": r6["u_cmd_max"].tolist(),
-            },
-        }
-        damp = all(fig5_rows[2 * i + 1]["T_osc_energy"] < 0.5 * fig5_rows[2 * i]["T_osc_energy"]
-                   for i in range(len(cases)))  # fmt: skip
-        osc = [r["T_osc_energy"] for r in fig5_rows]
-        att = float(np.max(r6["max_abs_err"] / r6["max_abs_open"]))
-        in6 = bool(np.all(r6["u_cmd_min"] >= lo) and np.all(r6["u_cmd_max"] <= hi))
-        figures["claims"] += [
-            {"claim": "Fig. 5: MR-MRAC halves the T oscillation energy (>0.5 rad/ms) of MRAC, both cases",
-             "measured": ", ".join(f"{osc[2 * i]:.3g} -> {osc[2 * i + 1]:.3g}" for i in range(len(cases)))
-             + " K^2 ms", "holds": damp},
-            {"claim": "Fig. 6: MR-MRAC attenuates combined disturbances (max error < open-loop shift)",
-             "measured": f"worst channel ratio {att:.3g}", "holds": att < 1.0},
-            {"claim": "Fig. 6: commanded inputs inside the limits", "measured": "yes" if in6 else "no",
-             "holds": in6},
-        ]  # fmt: skip
-    sweep_table = ""
-    if sweep is not False:
-        from . import mrmrac_sweep
+        from . import mrmrac_sec42
 
         t0 = time.perf_counter()
-        part = mrmrac_sweep.run_sweep_and_tuning(out, progress, **(sweep or {}))
+        part = mrmrac_sec42.run_sec42(sec42_horizon_ms)
+        say(f"Sec. 4.2: 5 closed loops of {sec42_horizon_ms:g} ms in {time.perf_counter() - t0:.1f} s")
+        traces.update(part["traces"])
+        figures["sec42"] = part["sec42"]
+        figures["claims"] += part["claims"]
+    sweep_table = ""
+    if sweep is not False:
+        from . import mrmrac_tuning
+
+        t0 = time.perf_counter()
+        part = mrmrac_tuning.run_sweep_and_tuning(out, progress, **(sweep or {}))
         say(f"sweep and tuning in {time.perf_counter() - t0:.1f} s")
         figures["claims"] += part.pop("claims")
         sweep_table = "\n\n" + part.pop("table")
@@ -414,7 +321,7 @@ def plot(traces: dict[str, Any], out: Path) -> list[Path]:
     import matplotlib.pyplot as plt
 
     out.mkdir(parents=True, exist_ok=True)
-    names = ["v [m/s]", "T [K]", "P Ar [slm]", "Q H2 [slm]", "I [A]"]
+    names = PLOT_LABELS
     res = traces["fig4"]
     t = np.arange(res["y"].shape[1]) * DT * 10
     fig, axes = plt.subplots(5, 3, figsize=(14, 13), sharex=True)
@@ -437,39 +344,7 @@ def plot(traces: dict[str, Any], out: Path) -> list[Path]:
     fig.savefig(paths[0], dpi=100, bbox_inches="tight")
     plt.close(fig)
     if "fig5" in traces:
-        r5 = traces["fig5"]
-        t = np.arange(r5["y"].shape[1]) * DT * 10
-        fig, axes = plt.subplots(5, 2, figsize=(12, 13), sharex=True)
-        for i in range(r5["y"].shape[0]):
-            col, label = i // 2, "MRAC" if i % 2 == 0 else "MR-MRAC"
-            for j in range(2):
-                axes[j, col].plot(t, r5["y"][i, :, j], label=label)
-                if i % 2:
-                    axes[j, col].plot(t, r5["y_m"][i, :, j], "k--", lw=0.8, label="reference model")
-            for j in range(3):
-                axes[2 + j, col].plot(t, r5["u"][i, :, j], label=label)
-            axes[0, col].set_title(traces["cases"][col])
-        for j, n in enumerate(names):
-            axes[j, 0].set_ylabel(n)
-        for a in axes.flat:
-            a.grid(alpha=0.3)
-        axes[0, 0].legend(fontsize=8)
-        paths.append(out / "mrmrac_fig5.png")
-        fig.savefig(paths[-1], dpi=100, bbox_inches="tight")
-        plt.close(fig)
-        r6 = traces["fig6"]
-        fig, axes = plt.subplots(5, 1, figsize=(8, 12), sharex=True)
-        for j in range(2):
-            axes[j].plot(t, R_DES[j] + r6["dy_open"][:, j], label="open loop (quasi-static)")
-            axes[j].plot(t, r6["y"][:, j], label="MR-MRAC")
-        for j in range(3):
-            axes[2 + j].plot(t, r6["u"][:, j])
-        for j, n in enumerate(names):
-            axes[j].set_ylabel(n)
-            axes[j].grid(alpha=0.3)
-        axes[0].legend(fontsize=8)
-        axes[-1].set_xlabel("t [ms]")
-        paths.append(out / "mrmrac_fig6.png")
-        fig.savefig(paths[-1], dpi=100, bbox_inches="tight")
-        plt.close(fig)
+        from . import mrmrac_sec42
+
+        paths += mrmrac_sec42.plot_sec42(traces, out)
     return paths

@@ -213,3 +213,45 @@ def test_rohrs_sigma_modification_stays_bounded():
     per_s = int(1 / ROHRS_DT)
     # no drift: the last 5 s look like the 5 s before them
     assert abs(np.max(k[-5 * per_s :]) - np.max(k[-10 * per_s : -5 * per_s])) < 0.05
+
+
+def _random_law(rng, n, m):
+    M = rng.normal(size=(n, n))
+    A_m = M - (np.max(np.linalg.eigvals(M).real) + 0.5) * np.eye(n)
+    R = rng.normal(size=(m, m))
+    return mrac_params(A_m, rng.normal(size=(n, m)), R @ R.T + 0.1 * np.eye(m), sigma=0.7, lam=1.3)
+
+
+@pytest.mark.parametrize(("n", "m"), [(2, 3), (10, 3), (3, 12)])
+def test_rates_batch_last_equal_a_loop_over_members(n, m):
+    """Trailing batch axes (batch-last): batched leaves and shared leaves mixed; n = 10 and m = 12 take
+    the einsum path of the products, (2, 3) the written-out one."""
+    rng = np.random.default_rng(n + m)
+    S = (4, 2)  # two batch axes
+    base = _random_law(rng, n, m)
+    Lam = np.stack([np.asarray(_random_law(rng, n, m).Lambda) for _ in range(8)], -1).reshape(m, m, *S)
+    params = base._replace(Lambda=jnp.asarray(Lam), sigma=jnp.asarray(rng.uniform(0, 2, S)))
+    batched = [False, True, True, False, False]  # y_m, K_f, L_f shared: the y_m rate is unbatched
+    shapes = [(n,), (m, n), (m, m), (m, n), (m, m)]
+    x = MRACVariables(*(jnp.asarray(rng.normal(size=s + S if b else s)) for s, b in zip(shapes, batched)))
+    y, r = jnp.asarray(rng.normal(size=(n,) + S)), jnp.asarray(rng.normal(size=(m,)))
+    got = mrac_rates(params, x, y, r)
+    assert [g.shape for g in got] == [(n,) + S, (m, n) + S, (m, m) + S, (m, n) + S, (m, m) + S]
+    for idx in np.ndindex(*S):
+        at = (Ellipsis,) + idx
+        p_i = params._replace(Lambda=params.Lambda[at], sigma=params.sigma[idx])
+        x_i = MRACVariables(*(v[at] if b else v for v, b in zip(x, batched)))
+        want = mrac_rates(p_i, x_i, y[at], r)
+        ref = numpy_rates(*(np.asarray(a) for a in (p_i.A_m, p_i.B_m, p_i.Lambda, p_i.P, p_i.sigma, p_i.lam,
+                          p_i.sgn_l, *x_i, y[at], r)))  # fmt: skip
+        for g, w, o in zip(got, want, ref):
+            np.testing.assert_allclose(np.asarray(g[at]), np.asarray(w), rtol=1e-13, atol=1e-13)
+            np.testing.assert_allclose(np.asarray(w), o, rtol=1e-11, atol=1e-11)
+
+
+def test_rates_reject_partial_batch_axes():
+    params = mrac_params(A_M, B_M, 1.0)
+    x = MRACVariables(jnp.zeros((2, 5)), jnp.zeros((3, 2, 5)), jnp.zeros((3, 3)), jnp.zeros((3, 2)),
+                      jnp.zeros((3, 3)))  # fmt: skip
+    with pytest.raises(ValueError, match="trailing batch axes"):
+        mrac_rates(params, x, jnp.zeros((2, 4, 5)), jnp.zeros(3))

@@ -1,5 +1,6 @@
-"""Parts of the MR-MRAC sweep (jaxctl.studies.mrmrac_sweep) that need no long simulation; the sweep and
-the tuning themselves run in tests/studies/test_mrmrac.py's reduced study run."""
+"""Parts of the MR-MRAC sweep and tuning (jaxctl.studies.mrmrac_sweep, mrmrac_tuning) and of Section 4.2
+(mrmrac_sec42) that need no long simulation; the sweep, the tuning and Figs. 5-6 themselves run in
+tests/studies/test_mrmrac.py's reduced study run."""
 
 import jax
 import jax.numpy as jnp
@@ -8,7 +9,9 @@ import pytest
 
 from jaxctl import signals
 from jaxctl.studies import mrmrac as M
+from jaxctl.studies import mrmrac_sec42 as F
 from jaxctl.studies import mrmrac_sweep as S
+from jaxctl.studies import mrmrac_tuning as T
 
 
 def test_scenario_zero_is_the_fig4_step():
@@ -55,13 +58,24 @@ def test_log_theta_and_bad_inputs():
     with pytest.raises(ValueError, match="scenarios"):
         S.dense_sweep(scenarios=0, progress=False)
     with pytest.raises(ValueError, match="tune_scenarios"):
-        S.run_sweep_and_tuning(None, False, grid_values={"gamma": (1.0,), "sigma": (1.0,), "lam": (1.0,)},
+        T.run_sweep_and_tuning(None, False, grid_values={"gamma": (1.0,), "sigma": (1.0,), "lam": (1.0,)},
                                scenarios=1, horizon_ms=1.0, t_dist_ms=0.5, tune_scenarios=2)  # fmt: skip
 
 
 def test_float32_is_refused_with_a_clear_message():
     with jax.enable_x64(False):
-        for call in (lambda: S.dense_sweep(progress=False), lambda: S.tune(steps=1, progress=False),
+        for call in (lambda: S.dense_sweep(progress=False), lambda: T.tune(steps=1, progress=False),
                      lambda: M.run(out=None, progress=False)):  # fmt: skip
             with pytest.raises(ValueError, match="needs float64"):
                 call()
+
+
+def test_osc_energy_sees_only_oscillations_above_the_model_bandwidth():
+    t = np.arange(4000) * M.DT  # 40 ms
+    slow = 5.0 * np.sin(0.1 * t) + 2700.0  # below 0.5 rad/ms
+    fast = slow + 1.0 * np.sin(3.0 * t)  # 3 rad/ms, amplitude 1 K
+    e_slow, e_fast = (float(F.osc_energy(jnp.asarray(x))) for x in (slow, fast))
+    # Parseval: the slow sine carries 5^2 / 2 * 40 = 500 K^2 ms, nearly all of it below the cut-off; the
+    # unit fast sine 40 / 2 = 20 K^2 ms, all of it above
+    assert e_slow < 0.01 * 500.0
+    assert e_fast - e_slow == pytest.approx(20.0, rel=0.05)
