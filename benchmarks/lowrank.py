@@ -3,9 +3,11 @@
 Workload: 1,000 series of 300 samples (damped sinusoids for rank 2, decaying exponentials for rank 1,
 plus Gaussian noise), AR window 12, exactly 20 iterations (``tol=0``), float64. jaxctl filters the
 whole batch in one call of :func:`jaxctl.filters.hankel_lowrank` (``method="eigh"``: LAPACK
-eigendecomposition of the 12 x 12 Gram matrix each iteration; ``method="subspace"``: warm-started
-orthogonal iteration). The baseline is plain NumPy, one series at a time, ``np.linalg.svd`` of the
-289 x 12 Hankel matrix and anti-diagonal averaging each iteration (timed on a sample, extrapolated).
+eigendecomposition of the 12 x 12 Gram matrix each iteration; ``method="subspace"``, the default:
+warm-started orthogonal iteration; both on the fused batch-last kernels of ``jaxctl.filters._kernels``,
+which never form the Hankel matrices). The baseline is plain NumPy, one series at a time,
+``np.linalg.svd`` of the 289 x 12 Hankel matrix and anti-diagonal averaging each iteration (timed on a
+sample, extrapolated).
 Times are medians of repeats after compilation, from the same run; "agreement" is the largest
 absolute difference from the NumPy result over the timed sample.
 

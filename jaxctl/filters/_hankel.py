@@ -8,6 +8,11 @@ finds a Hankel ``X_s`` of rank ``r_f`` near ``X`` (eq. 19) by Cadzow's alternati
 (Cadzow, IEEE TASSP 36(1), 1988): truncate ``X`` to rank ``r`` (Eckart-Young, via the ``m x m`` Gram
 matrix ``X^T X``), average its anti-diagonals back into a series, repeat.
 
+No ``(L - m + 1) x m`` matrix is formed: the iteration runs batch-last on ``(L, B)`` series with the
+fused kernels of ``_kernels`` (Gram matrix from sliding sums, truncation + averaging as one
+``2 m - 1``-tap filter plus edge terms) and the dominant subspace from ``_projector`` (warm-started
+orthogonal iteration, or LAPACK ``eigh``). ``benchmarks/lowrank.py`` times it against a NumPy SVD loop.
+
 LRF-2D and LRF-3D of the case study are this filter on image coordinates ``(joints, 2, T)`` per camera
 and on world coordinates ``(joints, 3, T)``, with ``window=12, rank=1``; one call filters all of them::
 
@@ -25,7 +30,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._checks import as_float_array, check_int, concrete, fill_missing, mask_and_weights
-from ._projector import eigh_subspace, top_subspace
+from ._kernels import hankel_gram, hankel_project
+from ._projector import eigh_subspace_last, top_subspace_last
 from ._slra import LowRankResult, iterate
 
 __all__ = ["hankel", "hankel_average", "hankel_lowrank"]
@@ -77,51 +83,23 @@ def _average_jit(X):
     return out / _counts(K, m, X.dtype)
 
 
-def _lags(x: jax.Array, m: int) -> jax.Array:
-    """``G[0, j] = sum_{k < K} x[k] x[k + j]`` for ``j < m``: ``(B, m)``.
-
-    Computed as the full autocorrelation by FFT minus the short tail ``k >= K`` (on CPU, XLA's
-    reductions over offset slices are an order of magnitude slower than the FFT).
-    """
-    L = x.shape[-1]
-    K = L - m + 1
-    n = 1 << (L + m - 1).bit_length()
-    f = jnp.fft.rfft(x, n)
-    full = jnp.fft.irfft(f * jnp.conj(f), n)[:, :m]
-    tail = x[:, K:]
-    zero = jnp.zeros(x.shape[:1], x.dtype)
-    corr = [jnp.sum(tail[:, : m - 1 - j] * tail[:, j:], -1) if j < m - 1 else zero for j in range(m)]
-    return full - jnp.stack(corr, -1)
-
-
-def _gram(x: jax.Array, m: int) -> jax.Array:
-    """``X^T X (B, m, m)`` of the Hankel matrices of ``x (B, L)`` in O(B L log L) without forming ``X``.
-
-    Row 0 holds the lagged products; the rest follows from
-    ``G[i+1, j+1] = G[i, j] + x[K+i] x[K+j] - x[i] x[j]``.
-    """
-    K = x.shape[-1] - m + 1
-    r0 = _lags(x, m)
-    rows = [r0]
-    for i in range(m - 1):
-        d = x[:, K + i, None] * x[:, K : K + m - 1] - x[:, i, None] * x[:, : m - 1]
-        rows.append(jnp.concatenate([r0[:, i + 1 : i + 2], rows[-1][:, :-1] + d], -1))
-    G = jnp.stack(rows, -2)
-    return (G + jnp.swapaxes(G, -1, -2)) / 2
-
-
 def _init(z: jax.Array, window: int, rank: int) -> jax.Array:
-    return eigh_subspace(_gram(z, window), rank)
+    """Top-``rank`` basis ``(m, r, B)`` of the Gram matrices of ``z (L, B)``, by LAPACK ``eigh``.
+
+    (A cold-started orthogonal iteration is cheaper, but on raw noisy data the rank-``r`` gap can be
+    tiny, ``lambda_{r+1} / lambda_r = 0.97`` in the Cauchy-noise test, and 500 steps then leave the
+    subspace 1e-6 off; later iterations are warm-started from this exact basis.)
+    """
+    return eigh_subspace_last(hankel_gram(z, window), rank)
 
 
 def _step(z: jax.Array, Q: jax.Array, window: int, method: str):
-    """Rank-truncate ``hankel(z)`` to ``range(Q)`` and average back: ``(B, L), (B, m, r)``."""
-    m, L = window, z.shape[-1]
-    K = L - m + 1
-    Q = top_subspace(_gram(z, m), Q, method)
-    S = sum(z[:, j : j + K, None] * Q[:, None, j, :] for j in range(m))  # X Q, (B, K, r)
-    out = sum(jnp.pad(jnp.sum(S * Q[:, None, j, :], -1), ((0, 0), (j, m - 1 - j))) for j in range(m))
-    return out / _counts(K, m, z.dtype), Q
+    """Rank-truncate ``hankel(z)`` to the top subspace and average back: ``(L, B), (m, r, B)``.
+
+    ``Q`` is the previous iteration's basis (the warm start of ``method="subspace"``).
+    """
+    Q = top_subspace_last(hankel_gram(z, window), Q, method)
+    return hankel_project(z, Q), Q
 
 
 @functools.partial(jax.jit, static_argnums=(3, 4, 5, 7))
@@ -130,13 +108,15 @@ def _filter(y, mask, w, window, rank, max_iter, tol, method):
     y = y.reshape(-1, shape[-1])
     if mask is not None:
         y = fill_missing(y, mask.reshape(y.shape))
+    y = y.T  # batch-last: (L, B)
     if w is not None:
-        w = w.reshape(y.shape)
+        w = w.reshape(-1, shape[-1]).T
     init = functools.partial(_init, window=window, rank=rank)
     step = functools.partial(_step, window=window, method=method)
-    x, iters, rel, status = iterate(init, step, y, w, max_iter, jnp.asarray(tol, y.dtype))
+    tol = jnp.asarray(tol, y.dtype)
+    x, iters, rel, status = iterate(init, step, y, w, max_iter, tol, batch_last=True)
     lead = shape[:-1]
-    return LowRankResult(x.reshape(shape), iters.reshape(lead), rel.reshape(lead), status.reshape(lead))
+    return LowRankResult(x.T.reshape(shape), iters.reshape(lead), rel.reshape(lead), status.reshape(lead))
 
 
 def hankel_lowrank(
@@ -148,7 +128,7 @@ def hankel_lowrank(
     tol: float = 1e-6,
     weights=None,
     mask=None,
-    method: str = "eigh",
+    method: str = "subspace",
 ) -> LowRankResult:
     """Low-rank filter (LRF, eqs 14-19): structured (Hankel) rank-``r`` approximation of each series.
 
@@ -176,9 +156,17 @@ def hankel_lowrank(
         weights: optional reinsertion weights in ``[0, 1]``, broadcastable to ``x.shape``.
         mask: optional boolean, broadcastable to ``x.shape``, **True where the sample is observed**;
             samples where it is false may hold NaN.
-        method: ``"eigh"`` (Gram eigendecomposition each iteration) or ``"subspace"`` (orthogonal
-            iteration warm-started from the previous subspace; faster for small ``r``, same result
-            to ~1e-12 when the rank-``r`` gap is not tiny).
+        method: how the top-``r`` subspace of the ``m x m`` Gram matrix is found each iteration.
+            ``"subspace"`` (default): orthogonal iteration warm-started from the previous
+            iteration's subspace (the first from LAPACK ``eigh``), run per series until the subspace
+            moves by ``100 eps`` (at most 100 products); elementwise, so it fuses on CPU.
+            ``"eigh"``: a batched LAPACK eigendecomposition every iteration. Both agree with an SVD
+            reference to ~1e-13 (float64) when ``lambda_{r+1} / lambda_r`` is not close to 1; when it
+            is, the subspace is ill-determined, ``"subspace"`` needs many products and ``"eigh"``
+            is cheaper. Measured on 1,000 x 300 samples, window 12, 20 iterations (2 shared CPU
+            cores, ``benchmarks/lowrank.py``, three runs): ``"subspace"`` 14.5-20x (rank 1) and
+            8.4-10.3x (rank 2) faster than a NumPy SVD loop, ``"eigh"`` 4.5-6.6x; compiling takes longer
+            (first call 7 s against 4.7 s for ``"eigh"``).
 
     Returns:
         :class:`LowRankResult` ``(x (..., L), iterations (...), rel_change (...), status (...))``.

@@ -5,6 +5,8 @@ orthogonal projector onto the top-``r`` eigenvectors of the Gram matrix ``G = H^
 :func:`top_subspace` returns an orthonormal basis ``Q`` of that subspace, computed either by
 ``jnp.linalg.eigh`` or by a warm-started subspace (orthogonal) iteration that only uses batched
 matrix products (several times faster on CPU for ``r << m``; see ``benchmarks/lowrank.py``).
+:func:`top_subspace_last` is the same for batch-last arrays ``G (m, m, B)``, ``Q (m, r, B)`` (the
+Hankel filter's layout), with the orthogonal iteration written as elementwise sums (``_kernels``).
 
 Derivatives. The eigenvector derivative of ``eigh`` has terms ``1 / (lambda_i - lambda_j)`` for every
 pair, so it is infinite/NaN whenever *any* two eigenvalues coincide (a noiseless rank-``r`` signal has
@@ -26,7 +28,15 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-__all__ = ["top_subspace", "eigh_subspace"]
+from ._kernels import chain_sum
+
+__all__ = [
+    "eigh_subspace",
+    "eigh_subspace_last",
+    "subspace_iteration_last",
+    "top_subspace",
+    "top_subspace_last",
+]
 
 
 def eigh_subspace(G: jax.Array, rank: int) -> jax.Array:
@@ -91,11 +101,8 @@ def top_subspace(G: jax.Array, Q0: jax.Array, method: str = "eigh", max_steps: i
     raise ValueError(f"method must be 'eigh' or 'subspace', got {method!r}")
 
 
-@top_subspace.defjvp
-def _top_subspace_jvp(method, max_steps, primals, tangents):
-    G, Q0 = primals
-    dG, _ = tangents
-    Q = top_subspace(G, Q0, method, max_steps)
+def _dP_Q(G: jax.Array, dG: jax.Array, Q: jax.Array) -> jax.Array:
+    """``dP Q`` for ``G, dG (..., m, m)`` and ``Q (..., m, r)``: the projector derivative (module doc)."""
     r, m = Q.shape[-1], G.shape[-1]
     lam, V = jnp.linalg.eigh(G)
     Vn, Vr = V[..., : m - r], V[..., m - r :]
@@ -106,4 +113,130 @@ def _top_subspace_jvp(method, max_steps, primals, tangents):
     B = (jnp.swapaxes(Vn, -1, -2) @ dG @ Vr) * inv_gap
     VnBVr = Vn @ B @ jnp.swapaxes(Vr, -1, -2)
     dP = VnBVr + jnp.swapaxes(VnBVr, -1, -2)
-    return Q, dP @ Q
+    return dP @ Q
+
+
+@top_subspace.defjvp
+def _top_subspace_jvp(method, max_steps, primals, tangents):
+    G, Q0 = primals
+    dG, _ = tangents
+    Q = top_subspace(G, Q0, method, max_steps)
+    return Q, _dP_Q(G, dG, Q)
+
+
+# --- batch-last forms (``G (m, m, B)``, ``Q (m, r, B)``) for the Hankel filter, see ``_kernels`` ---
+
+
+def _to_lead(a: jax.Array) -> jax.Array:
+    return jnp.moveaxis(a, -1, 0)
+
+
+def _to_last(a: jax.Array) -> jax.Array:
+    return jnp.moveaxis(a, 0, -1)
+
+
+def eigh_subspace_last(G: jax.Array, rank: int) -> jax.Array:
+    """:func:`eigh_subspace` for batch-last ``G (m, m, B)``: ``(m, rank, B)``."""
+    return _to_last(eigh_subspace(_to_lead(G), rank))
+
+
+def _keep(x: jax.Array) -> jax.Array:
+    """``x``, computed once: an identity matrix product, which XLA never fuses into its consumers.
+
+    Written elementwise, the subspace step's small per-series reductions (norms, inner products, ``G Q``)
+    are fused by XLA:CPU into every loop that reads them and recomputed per element; materialising them
+    cuts a 9-step warm-started iteration on 1,000 series at rank 2 from 5.5 to 2.2 ms (CPU time).
+    """
+    n = x.shape[0]
+    eye = jnp.eye(n, dtype=x.dtype)
+    return jnp.matmul(eye, x.reshape(n, -1), precision=jax.lax.Precision.HIGHEST).reshape(x.shape)
+
+
+def _dots(a: jax.Array, b: jax.Array) -> jax.Array:
+    """``sum(a * b, 0)`` over the rows of ``(m, B)`` as elementwise adds."""
+    return chain_sum(a[i] * b[i] for i in range(a.shape[0]))
+
+
+def _matmul_last(G: jax.Array, Q: jax.Array) -> jax.Array:
+    """``G @ Q`` per batch column: ``(m, m, B) x (m, r, B) -> (m, r, B)``."""
+    return chain_sum(G[:, j, None] * Q[None, j] for j in range(G.shape[1]))
+
+
+def _orthonormalise_last(Z: jax.Array, Q_old: jax.Array) -> jax.Array:
+    """:func:`_orthonormalise` (Gram-Schmidt twice) for batch-last ``Z (m, r, B)``."""
+    tiny = jnp.finfo(Z.dtype).tiny
+    cols = []
+    for q in range(Z.shape[1]):
+        z = Z[:, q]
+        for _ in range(2 if cols else 0):
+            c = _keep(jnp.stack([_dots(v, z) for v in cols]))  # (q, B)
+            z = _keep(z - chain_sum(v * c[a] for a, v in enumerate(cols)))
+        n = _keep(jnp.sqrt(_dots(z, z))[None])[0]
+        ok = n > tiny
+        cols.append(jnp.where(ok, z / jnp.where(ok, n, 1), Q_old[:, q]))
+    return jnp.stack(cols, 1)
+
+
+def _distance(Q: jax.Array, Qn: jax.Array) -> jax.Array:
+    """``|| Qn - Q (Q^T Qn) ||_F`` per series (the sine of the angle between the subspaces): ``(B,)``."""
+    r = Q.shape[1]
+    C = _keep(jnp.stack([_dots(Q[:, a], Qn[:, b]) for a in range(r) for b in range(r)]))
+    res = [Qn[:, b] - chain_sum(Q[:, a] * C[a * r + b] for a in range(r)) for b in range(r)]
+    res = _keep(jnp.stack(res))
+    return jnp.sqrt(chain_sum(_dots(v, v) for v in res))
+
+
+def subspace_iteration_last(G: jax.Array, Q0: jax.Array, max_steps: int) -> tuple[jax.Array, jax.Array]:
+    """Orthogonal iteration ``Q <- orth(G Q)`` on batch-last ``G (m, m, B)`` from ``Q0 (m, r, B)``.
+
+    A series is done when its subspace moves by at most ``100 eps`` in one step, or, once the move is
+    below ``sqrt(eps)``, when it stops shrinking (the rounding floor, which lies above ``100 eps`` when
+    ``lambda_1 / lambda_r`` is large). The loop runs until every series is done or ``max_steps``; the
+    error shrinks by ``lambda_{r+1} / lambda_r`` per step (in the benchmark, 5-15 steps per Cadzow
+    iteration when warm-started from the previous one).
+
+    Returns:
+        ``(Q (m, r, B), steps)`` with ``steps`` the ``int32`` number of products taken.
+    """
+    eps = float(jnp.finfo(G.dtype).eps)
+    tol, near = 100 * eps, float(np.sqrt(eps))
+    B = G.shape[-1]
+
+    def cond(c):
+        k, _, _, done = c
+        return (k < max_steps) & ~jnp.all(done)
+
+    def body(c):
+        k, Q, prev, done = c
+        Qn = _orthonormalise_last(_keep(_matmul_last(G, Q)), Q)
+        move = _distance(Q, Qn)
+        done = done | (move <= tol) | ((move < near) & (move >= prev))
+        return k + 1, Qn, move, done
+
+    inf = jnp.full((B,), jnp.inf, G.dtype)
+    k, Q, _, _ = jax.lax.while_loop(cond, body, (jnp.int32(0), Q0, inf, jnp.zeros((B,), bool)))
+    return Q, k
+
+
+@functools.partial(jax.custom_jvp, nondiff_argnums=(2, 3))
+def top_subspace_last(
+    G: jax.Array, Q0: jax.Array, method: str = "subspace", max_steps: int = 100
+) -> jax.Array:
+    """:func:`top_subspace` for batch-last ``G (m, m, B)`` and ``Q0 (m, r, B)``: ``Q (m, r, B)``.
+
+    ``"subspace"`` runs :func:`subspace_iteration_last` (elementwise, fuses on CPU); ``"eigh"`` is
+    LAPACK. Same derivative as :func:`top_subspace` (only ``Q Q^T`` is differentiated).
+    """
+    if method == "eigh":
+        return eigh_subspace_last(G, Q0.shape[1])
+    if method == "subspace":
+        return subspace_iteration_last(G, Q0, max_steps)[0]
+    raise ValueError(f"method must be 'eigh' or 'subspace', got {method!r}")
+
+
+@top_subspace_last.defjvp
+def _top_subspace_last_jvp(method, max_steps, primals, tangents):
+    G, Q0 = primals
+    dG, _ = tangents
+    Q = top_subspace_last(G, Q0, method, max_steps)
+    return Q, _to_last(_dP_Q(_to_lead(G), _to_lead(dG), _to_lead(Q)))

@@ -33,6 +33,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ._kernels import dot_rows
+
 __all__ = ["LowRankResult", "LowRankStatus", "iterate"]
 
 
@@ -92,40 +94,46 @@ class _Loop(NamedTuple):
     done: jax.Array
 
 
-def _one_step(step, y, w, x, Q):
+def _sq_norm(a, batch_last):
+    return dot_rows(a, a) if batch_last else jnp.sum(a * a, -1)
+
+
+def _one_step(step, y, w, x, Q, batch_last=False):
     z = x if isinstance(step, _no_weights) else x + w * (y - x)
     xn, Qn = step(z, Q)
     dx = xn - x
     tiny = jnp.finfo(x.dtype).tiny
-    rel = jnp.sqrt(jnp.sum(dx * dx, -1)) / jnp.maximum(jnp.sqrt(jnp.sum(x * x, -1)), tiny)
+    rel = jnp.sqrt(_sq_norm(dx, batch_last)) / jnp.maximum(jnp.sqrt(_sq_norm(x, batch_last)), tiny)
     return xn, Qn, rel
 
 
-def _bcast(active, a):
+def _bcast(active, a, batch_last=False):
+    if batch_last:  # (B,) against (..., B)
+        return active
     return active.reshape(active.shape + (1,) * (a.ndim - active.ndim))
 
 
-def _while(init, step, max_iter, tol, y, w):
-    B = y.shape[0]
+def _while(init, step, max_iter, tol, y, w, batch_last=False):
+    B = y.shape[-1 if batch_last else 0]
     start = _Loop(y, init(y), jnp.zeros(B, jnp.int32), jnp.full(B, jnp.inf, y.dtype), jnp.zeros(B, bool))
 
     def cond(c):
         return jnp.any(~c.done) & (jnp.max(c.iterations, initial=0) < max_iter)
 
     def body(c):
-        xn, Qn, rel = _one_step(step, y, w, c.x, c.Q)
+        xn, Qn, rel = _one_step(step, y, w, c.x, c.Q, batch_last)
         act = ~c.done
         done = c.done | (rel <= tol) | ~jnp.isfinite(rel) | (c.iterations + 1 >= max_iter)
         return _Loop(
-            jnp.where(_bcast(act, xn), xn, c.x),
-            jnp.where(_bcast(act, Qn), Qn, c.Q),
+            jnp.where(_bcast(act, xn, batch_last), xn, c.x),
+            jnp.where(_bcast(act, Qn, batch_last), Qn, c.Q),
             c.iterations + act.astype(jnp.int32),
             jnp.where(act, rel, c.rel_change),
             done,
         )
 
     out = jax.lax.while_loop(cond, body, start)
-    finite = jnp.all(jnp.isfinite(out.x), -1)
+    finite = jnp.all(jnp.isfinite(out.x), 0 if batch_last else -1)
     status = jnp.where(
         ~finite,
         jnp.int32(LowRankStatus.NONFINITE),
@@ -134,30 +142,31 @@ def _while(init, step, max_iter, tol, y, w):
     return out.x, out.iterations, out.rel_change, status
 
 
-def _replay(init, step, max_iter, y, w, iterations):
+def _replay(init, step, max_iter, batch_last, y, w, iterations):
     """The same iterations as :func:`_while`, as a fixed-length scan (differentiable in reverse)."""
 
     def body(c, k):
         x, Q = c
-        xn, Qn, _ = _one_step(step, y, w, x, Q)
+        xn, Qn, _ = _one_step(step, y, w, x, Q, batch_last)
         act = k < iterations
-        return (jnp.where(_bcast(act, xn), xn, x), jnp.where(_bcast(act, Qn), Qn, Q)), None
+        xn = jnp.where(_bcast(act, xn, batch_last), xn, x)
+        return (xn, jnp.where(_bcast(act, Qn, batch_last), Qn, Q)), None
 
     steps = jnp.arange(max_iter, dtype=jnp.int32)
     return jax.lax.scan(body, (y, init(y)), steps)[0][0]
 
 
-@functools.partial(jax.custom_jvp, nondiff_argnums=(0, 1, 2))
-def _solve(init, step, max_iter, tol, y, w):
-    return _while(init, step, max_iter, tol, y, w)
+@functools.partial(jax.custom_jvp, nondiff_argnums=(0, 1, 2, 3))
+def _solve(init, step, max_iter, batch_last, tol, y, w):
+    return _while(init, step, max_iter, tol, y, w, batch_last)
 
 
 @_solve.defjvp
-def _solve_jvp(init, step, max_iter, primals, tangents):
+def _solve_jvp(init, step, max_iter, batch_last, primals, tangents):
     tol, y, w = primals
-    out = _while(init, step, max_iter, tol, y, w)
+    out = _while(init, step, max_iter, tol, y, w, batch_last)
     iterations = jax.lax.stop_gradient(out[1])
-    replay = lambda y_, w_: _replay(init, step, max_iter, y_, w_, iterations)  # noqa: E731
+    replay = lambda y_, w_: _replay(init, step, max_iter, batch_last, y_, w_, iterations)  # noqa: E731
     _, dx = jax.jvp(replay, (y, w), tangents[1:])
     zero_int = np.zeros(out[1].shape, jax.dtypes.float0)
     return out, (dx, zero_int, jnp.zeros_like(out[2]), zero_int)
@@ -170,18 +179,21 @@ def iterate(
     w: jax.Array | None,
     max_iter: int,
     tol: jax.Array,
+    batch_last: bool = False,
 ) -> tuple[jax.Array, jax.Array, jax.Array, jax.Array]:
     """Run the iteration on ``y (B, n)`` with reinsertion weights ``w (B, n)`` or ``None``.
 
     ``tol`` may be traced (a scalar of ``y.dtype``). ``init`` and ``step`` are static to the custom
-    derivative (module-level functions or ``functools.partial`` of them).
+    derivative (module-level functions or ``functools.partial`` of them). With ``batch_last=True``
+    every array carries the batch on its last axis instead: ``y, w (n, B)``, ``Q (..., B)``, and
+    ``x (n, B)`` is returned (the layout of the fused CPU kernels in ``_kernels``).
 
     Returns:
-        ``(x (B, n), iterations (B,), rel_change (B,), status (B,))``.
+        ``(x (B, n), iterations (B,), rel_change (B,), status (B,))`` (``x (n, B)`` if ``batch_last``).
     """
     if w is None:
-        return _solve(init, _no_weights(step), max_iter, tol, y, jnp.zeros((), y.dtype))
-    return _solve(init, step, max_iter, tol, y, w)
+        return _solve(init, _no_weights(step), max_iter, batch_last, tol, y, jnp.zeros((), y.dtype))
+    return _solve(init, step, max_iter, batch_last, tol, y, w)
 
 
 class _no_weights(NamedTuple):

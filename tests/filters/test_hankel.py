@@ -9,7 +9,7 @@ from helpers import TraceCounter, central_difference
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from jaxctl.filters import LowRankStatus, _hankel, hankel, hankel_average, hankel_lowrank
+from jaxctl.filters import LowRankStatus, _hankel, _kernels, hankel, hankel_average, hankel_lowrank
 
 
 def damped(L, params):
@@ -54,8 +54,19 @@ def test_round_trip_and_hankel_structure():
     assert H.shape == (3, 15, 6)
     np.testing.assert_array_equal(H[1, 4, 2], x[1, 6])
     np.testing.assert_allclose(hankel_average(H), x, atol=1e-15)
-    G = _hankel._gram(jnp.asarray(x), 6)
+    G = jnp.moveaxis(_kernels.hankel_gram(jnp.asarray(x.T), 6), -1, 0)  # kernels are batch-last
     np.testing.assert_allclose(G, np.swapaxes(H, -1, -2) @ H, atol=1e-12)
+
+
+@pytest.mark.parametrize("L, m, r", [(40, 12, 2), (20, 6, 1), (20, 6, 3), (10, 8, 2), (9, 9, 1), (7, 1, 1)])
+def test_projection_kernel_equals_dense_truncation_and_averaging(L, m, r):
+    # the filter's step: hankel_average(X Q Q^T) as a (2m-1)-tap filter plus edge terms, no X formed
+    z = RNG.standard_normal((3, L))
+    Q = np.linalg.qr(RNG.standard_normal((3, m, r)))[0]
+    dense = hankel_average(hankel(z, m) @ Q @ np.swapaxes(Q, -1, -2))
+    fast = _kernels.hankel_project(jnp.asarray(z.T), jnp.asarray(np.moveaxis(Q, 0, -1))).T
+    np.testing.assert_allclose(fast, dense, atol=1e-13)
+    np.testing.assert_allclose(_kernels.sum_rows(jnp.asarray(z.T)), z.sum(-1), atol=1e-13)
 
 
 @settings(max_examples=10, deadline=None)
@@ -139,11 +150,16 @@ def test_second_call_compiles_nothing():
     assert counter.count == 1
 
 
-def test_float32():
-    y = (CLEAN + 0.05 * RNG.standard_normal(80)).astype(np.float32)
-    out = hankel_lowrank(y, 12, 4, max_iter=15, tol=0.0, method="subspace")
+@pytest.mark.parametrize("method", ["subspace", "eigh"])
+def test_float32_in_float32_out_with_float32_accuracy(method):
+    y = (CLEAN + 0.05 * RNG.standard_normal((3, 80))).astype(np.float32)
+    out = hankel_lowrank(y, 12, 4, max_iter=15, tol=0.0, method=method)
     assert out.x.dtype == jnp.float32 and out.rel_change.dtype == jnp.float32
-    np.testing.assert_allclose(out.x, cadzow_numpy(y, 12, 4, 15), atol=2e-4)
+    assert out.iterations.dtype == jnp.int32 and out.status.dtype == jnp.int32
+    ref = np.stack([cadzow_numpy(v, 12, 4, 15) for v in y])  # float64 SVD of the float32 data
+    err = np.abs(np.asarray(out.x, np.float64) - ref).max() / np.abs(ref).max()
+    # measured 5e-7 (subspace) and 1.7e-6 (eigh): 4-14 float32 eps after 15 iterations
+    assert err < 100 * np.finfo(np.float32).eps, err
 
 
 @pytest.mark.parametrize(
