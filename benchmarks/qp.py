@@ -20,7 +20,10 @@ accurate in x there (its gap test bounds the objective error, and P has eigenval
 which is what stalled the earlier "accuracy vs Clarabel" at ~4e-5. For (b), (c) x_ref is Clarabel.
 "ratio" is the time of the OSQP loop (eps 1e-5) divided by the row's time, in the same run.
 
-Usage: ``python benchmarks/qp.py [--json] [--sets abc] [--repeats 3]``.
+Usage: ``python benchmarks/qp.py [--json] [--sets abc] [--repeats 3] [--baselines LIST]``.
+``--baselines`` picks the comparison rows of set (a) (comma list of osqp, clarabel, qpax, jaxopt, or
+``all``); the default leaves out jaxopt, whose row alone takes ~14 min on 2 cores (see
+``_jax_rows``). OSQP runs always: it defines the ratio column.
 """
 
 from __future__ import annotations
@@ -42,6 +45,19 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "solvers"
 import qp_data  # noqa: E402
 
 from jaxctl.solvers import QPProblem, QPSettings, QPStatus, solve_qp  # noqa: E402
+
+#: Comparison rows of set (a) run by default (``--baselines``); jaxopt only on request.
+BASELINES = ("osqp", "clarabel", "qpax", "jaxopt")
+DEFAULT_BASELINES = ("osqp", "clarabel", "qpax")
+
+
+def parse_baselines(text: str) -> tuple[str, ...]:
+    """``"osqp,qpax"`` -> ``("osqp", "qpax")``; ``"all"`` -> every baseline; OSQP always added."""
+    names = BASELINES if text.strip() == "all" else tuple(t.strip() for t in text.split(",") if t.strip())
+    bad = [b for b in names if b not in BASELINES]
+    if bad:
+        raise SystemExit(f"unknown baselines {bad}; choose from {BASELINES} or 'all'")
+    return tuple(dict.fromkeys(("osqp",) + names))
 
 
 def _optional(name):
@@ -102,7 +118,7 @@ def _clarabel_loop(problems, repeats):
     return _median_time(run, repeats) / len(problems), run()
 
 
-def _jax_rows(P, q, A, l, u, x_ref, repeats):
+def _jax_rows(P, q, A, l, u, x_ref, repeats, baselines):
     """Rows for the optional JAX QP baselines (vmap over the batch, float64), where installed.
 
     qpax (primal-dual interior point) takes ``Gx <= h``: ``G = [A; -A]``, ``h = [u; -l]`` (all
@@ -122,7 +138,7 @@ def _jax_rows(P, q, A, l, u, x_ref, repeats):
         row = _row("a", name, t, float(np.mean(it)), float(np.mean(ok)), dev)
         rows.append(row | {"max_iter": int(it.max())})
 
-    qpax = _optional("qpax")
+    qpax = _optional("qpax") if "qpax" in baselines else None
     if qpax is not None:
         n = P.shape[0]
         G, h = np.vstack([A, -A]), np.hstack([u, -l])
@@ -135,7 +151,7 @@ def _jax_rows(P, q, A, l, u, x_ref, repeats):
             f = jax.jit(jax.vmap(lambda qi, hi, kw=kw: qpax.solve_qp(
                 f8(P), qi, jnp.zeros((0, n)), jnp.zeros(0), f8(G), hi, **kw)))  # fmt: skip
             timed(name, f, (f8(q), f8(h)), lambda o: (o[0], o[5], o[4] == 1))
-    jaxopt = _optional("jaxopt")
+    jaxopt = _optional("jaxopt") if "jaxopt" in baselines else None
     if jaxopt is not None:
         osqp_j = jaxopt.BoxOSQP(tol=1e-5, jit=True)
 
@@ -151,7 +167,7 @@ def _jax_rows(P, q, A, l, u, x_ref, repeats):
     return rows
 
 
-def bench_a(repeats, n_qp=1024):
+def bench_a(repeats, baselines=DEFAULT_BASELINES, n_qp=1024):
     P, A, q, l, u = qp_data.four_tank_mpc(n_qp)
     problems = [(P, q[i], A, l[i], u[i]) for i in range(n_qp)]
     x_ref = np.stack([qp_data.reference_solve(*p)[0] for p in problems])
@@ -161,6 +177,7 @@ def bench_a(repeats, n_qp=1024):
     variants = {
         "jaxctl f64 eps 1e-7 early polish": (early, "f8"),
         "jaxctl f64 eps 1e-7 early polish rho 0.003": (early._replace(rho=0.003), "f8"),
+        "jaxctl f64 eps 1e-7 early polish rho_estimate": (early._replace(rho_estimate=True), "f8"),
         "jaxctl f64 eps 1e-6": (tight._replace(eps_abs=1e-6, eps_rel=1e-6), "f8"),
         "jaxctl f64 eps 1e-6 cholesky": (
             tight._replace(eps_abs=1e-6, eps_rel=1e-6, kkt_solver="cholesky"), "f8"),
@@ -176,7 +193,7 @@ def bench_a(repeats, n_qp=1024):
         dev = float(np.abs(np.asarray(sol.x, np.float64) - x_ref).max())
         it = np.asarray(sol.iterations)
         rows.append(_row("a", name, t, float(np.mean(it)), ok, dev) | {"max_iter": int(it.max())})
-    rows += _jax_rows(P, q, A, l, u, x_ref, repeats)
+    rows += _jax_rows(P, q, A, l, u, x_ref, repeats, baselines)
     for name, kw in {
         "OSQP loop warm eps 1e-5": dict(eps_abs=1e-5, eps_rel=1e-5),
         "OSQP loop warm eps 1e-7": dict(eps_abs=1e-7, eps_rel=1e-7),
@@ -186,10 +203,11 @@ def bench_a(repeats, n_qp=1024):
         dev = float(np.abs(np.stack(xs) - x_ref).max())
         row = _row("a", name, t, float(np.mean(its)), ok / n_qp, dev)
         rows.append(row | {"max_iter": int(max(its))})
-    t, out = _clarabel_loop(problems, 1)
-    rows.append(_row("a", "Clarabel loop", t, float("nan"),
-                     float(np.mean([o[2] == "Solved" for o in out])),
-                     float(np.abs(np.stack([o[0] for o in out]) - x_ref).max())))  # fmt: skip
+    if "clarabel" in baselines:
+        t, out = _clarabel_loop(problems, 1)
+        rows.append(_row("a", "Clarabel loop", t, float("nan"),
+                         float(np.mean([o[2] == "Solved" for o in out])),
+                         float(np.abs(np.stack([o[0] for o in out]) - x_ref).max())))  # fmt: skip
     t_osqp = next(r["us_per_qp"] for r in rows if r["solver"] == "OSQP loop warm eps 1e-5")
     for r in rows:
         r["ratio"] = t_osqp / r["us_per_qp"]
@@ -264,10 +282,14 @@ def main(argv=None):
     ap.add_argument("--json", action="store_true", help="print the figures as one JSON object")
     ap.add_argument("--sets", default="abc", help="workloads to run, e.g. 'a' or 'abc'")
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--baselines", default=",".join(DEFAULT_BASELINES),
+                    help="set (a) comparison rows: comma list of osqp, clarabel, qpax, jaxopt, or "
+                    "'all' (default leaves out jaxopt, ~14 min on 2 cores)")  # fmt: skip
     args = ap.parse_args(argv)
+    baselines = parse_baselines(args.baselines)
     rows = []
     if "a" in args.sets:
-        rows += bench_a(args.repeats)
+        rows += bench_a(args.repeats, baselines)
     if "b" in args.sets and qp_data.MPC_DIR.is_dir():
         rows += bench_b(args.repeats)
     if "c" in args.sets and qp_data.MM_DIR.is_dir():

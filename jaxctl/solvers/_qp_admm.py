@@ -108,6 +108,22 @@ def _solve(factor, rhs, kind):
     return cho_solve((factor, True), rhs.T).T
 
 
+def rho_estimate(P, fallback):
+    """Initial rho ``sqrt(lambda_min * lambda_max)`` of the scaled cost matrix ``P`` (n, n).
+
+    The optimal ADMM step of a QP with ``A = I`` (Ghadimi et al., "Optimal parameter selection for
+    the alternating direction method of multipliers (ADMM): quadratic problems", IEEE TAC 2015,
+    Theorem 4). ``fallback`` (``()``) is returned when ``P`` is zero or (numerically) singular,
+    with a condition number above ``1e6``, where the formula says nothing useful (LPs,
+    rank-deficient costs). One ``n x n`` eigenvalue computation per solve (per batch on the shared
+    path).
+    """
+    ev = jnp.linalg.eigvalsh(P)
+    lo, hi = ev[0], ev[-1]
+    ok = jnp.isfinite(lo) & jnp.isfinite(hi) & (hi > 0) & (lo > 1e-6 * hi)
+    return jnp.where(ok, jnp.sqrt(jnp.maximum(lo, 0.0) * hi), fallback).astype(P.dtype)
+
+
 def phase_sizes(n_b: int) -> tuple[int, ...]:
     """Static batch sizes of the compaction phases of a batch of ``n_b`` members."""
     sizes = [n_b]
@@ -124,7 +140,8 @@ def admm_solve(P, q, A, l, u, x0, z0, y0, rho0, settings: QPSettings) -> RawSolu
         P, A: shared matrices.
         q: ``(B, n)``; l, u: ``(B, m)`` (``+-inf`` allowed).
         x0, z0, y0: ``(B, n)``, ``(B, m)``, ``(B, m)`` unscaled warm starts (zeros: cold start).
-        rho0: ``()`` initial rho of inequality rows.
+        rho0: ``()`` initial rho of inequality rows; NaN: :func:`rho_estimate` of the scaled data
+            (``settings.rho_estimate`` without a warm start).
         settings: static :class:`QPSettings`.
 
     Returns:
@@ -150,7 +167,10 @@ def admm_solve(P, q, A, l, u, x0, z0, y0, rho0, settings: QPSettings) -> RawSolu
     ls, us = scale_bounds(l, u, sc)
     xs, zs, ys = scale_iterates(x0, z0, y0, sc)
     zs = jnp.clip(zs, ls, us)
-    rho = jnp.clip(jnp.asarray(rho0, dtype), chk.RHO_MIN, chk.RHO_MAX)
+    rho0 = jnp.asarray(rho0, dtype)
+    if s.rho_estimate:
+        rho0 = jnp.where(jnp.isnan(rho0), rho_estimate(Ps, s.rho), rho0)
+    rho = jnp.clip(rho0, chk.RHO_MIN, chk.RHO_MAX)
     factor = _factor(Ps, As, _rho_vector(rho, free, eq), s.sigma, kind)
     setup_ok = jnp.all(jnp.isfinite(factor))
     early = s.early_polish and m > 0

@@ -167,7 +167,8 @@ def solve_qp(
         x0 = jnp.zeros((n,), dtype)
         z0 = jnp.zeros((m,), dtype)
         y0 = jnp.zeros((m,), dtype)
-        rho0 = jnp.asarray(settings.rho, dtype)
+        # NaN asks the driver for its data-based estimate (QPSettings.rho_estimate)
+        rho0 = jnp.asarray(jnp.nan if settings.rho_estimate else settings.rho, dtype)
     else:
         x0, z0, y0 = (jnp.asarray(v, dtype) for v in (init.x, init.z, init.y))
         rho0 = jnp.asarray(init.rho, dtype)
