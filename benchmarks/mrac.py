@@ -46,19 +46,19 @@ through :func:`vector_sin` and +700 ns through libm ``sin``, which XLA:CPU calls
 within the noise (200 and 400 are run); ``lax.scan`` unrolling (4) was slower; XLA:CPU's preferred
 vector width 512 (``--vector-width``, AVX-512 here) gave ~25 % on the batch-last rows.
 
-Measured (2-core CPU shared with other jobs, load average 5-8, December 2026; ``python
-benchmarks/mrac.py --cpu-devices 2``, defaults otherwise): batch-last with :func:`vector_sin`, blocks of
-200: **11.45 s** for the 10,000 (5.6e-11 from the reference, final states within 2.2e-13 of the vmap
-row) against 348 ms per scenario for solve_ivp at rtol 1e-11 (1.5e-11; 3,481 s extrapolated from 8, the
-faster of its two timings; 428 ms in the other): **304x** wall clock, 207x in CPU time (jaxctl 11.2
-CPU s, solve_ivp 233 ms CPU per scenario). Blocks of 400: 13.9 s, 251x. Same run: batch-last with libm
-``sin`` 57.4 s (61x); vmap per scenario 79.4 s (44x). Two earlier runs of the same command under heavier
-load gave 18.4 s / 527x (solve_ivp then at 968 ms per scenario) and 21.0 s / 134x (280 ms): the
-wall-clock ratio on this shared machine moves by 2x with the load, the CPU-time ratio less. The 300x
-goal is reached in the run above, not with margin. The study's sampled-data loop (201.6 s, vmap, not
-batch-last) sits 1.9e-2 from the continuous loop (the hold error at gamma = 40, sigma = 1e8), which
-solve_ivp matches at rtol 1e-3: 2.7x. Float32: finite, but the gains K, K_f end up to 200 % off
-(outputs 1.5 %), so the study refuses float32 (:func:`jaxctl.studies.mrmrac_sweep.require_float64`).
+Measured on a quiet 2-core CPU (December 2026, ``python benchmarks/mrac.py --cpu-devices 2``, defaults
+otherwise; no other job running), 10,000 loops, all continuous rows 5.6e-11 from the reference:
+solve_ivp at the matching rtol 1e-11 (1.5e-11) 229 ms per scenario (2,286 s extrapolated from 8, the
+faster of its two timings). jaxctl batch-last with the vectorised ``sin``, blocks of 200: **7.09 s,
+323x** wall clock (173x in CPU time: jaxctl uses both cores, solve_ivp one); blocks of 400: 7.40 s,
+309x; batch-last with libm ``sin``: 21.4 s, 107x; vmap per scenario (the library's plant and signals,
+which use the vectorised ``sin``): 23.1 s, 99x; the batch-last rows agree with the vmap row within
+2.4e-13 on all 10,000. The study's sampled-data loop (43.0 s, vmap) sits 1.9e-2 from the continuous
+loop (the hold error at gamma = 40, sigma = 1e8), which solve_ivp matches at rtol 1e-3: 11x. Under
+load (load average 5-8, other jobs sharing the cores) the same command gave 304x, 527x and 134x for the
+batch-last row (solve_ivp itself then took 280-968 ms per scenario): quote the quiet run. Float32:
+finite, but the gains K, K_f end up to 200 % off (outputs 1.5 %), so the study refuses float32
+(:func:`jaxctl.studies.mrmrac_sweep.require_float64`).
 
     python benchmarks/mrac.py [--scenarios 10000] [--sample 8] [--chunks 512] [--blocks 200,400]
         [--cpu-devices 2] [--vector-width 512] [--json]

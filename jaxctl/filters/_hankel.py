@@ -164,9 +164,10 @@ def hankel_lowrank(
             reference to ~1e-13 (float64) when ``lambda_{r+1} / lambda_r`` is not close to 1; when it
             is, the subspace is ill-determined, ``"subspace"`` needs many products and ``"eigh"``
             is cheaper. Measured on 1,000 x 300 samples, window 12, 20 iterations (2 shared CPU
-            cores, ``benchmarks/lowrank.py``, three runs): ``"subspace"`` 14.5-20x (rank 1) and
-            8.4-10.3x (rank 2) faster than a NumPy SVD loop, ``"eigh"`` 4.5-6.6x; compiling takes longer
-            (first call 7 s against 4.7 s for ``"eigh"``).
+            cores, ``benchmarks/lowrank.py``; loaded machine, three runs, and one quiet run):
+            ``"subspace"`` 14.5-20x / 15x quiet (rank 1) and 8.4-10.3x / 7.7x quiet (rank 2) faster
+            than a NumPy SVD loop, ``"eigh"`` 3.5-6.6x; compiling takes longer (first call 7 s
+            against 4.7 s for ``"eigh"``).
 
     Returns:
         :class:`LowRankResult` ``(x (..., L), iterations (...), rel_change (...), status (...))``.
