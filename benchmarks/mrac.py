@@ -16,15 +16,16 @@ What is compared (the same run, float64):
   1e-3 ... 1e-11 (atol = rtol * 1e-6), twice: before and after the jaxctl rows (the load of the shared
   machine drifts; each rtol keeps the faster, the conservative baseline).
 - **jaxctl RK4, continuous loop, vmap per scenario**: the same continuous closed loop (34 states;
-  ``mrac_rates`` and ``PlasmaSpray.dynamics`` of the library) as a jaxctl plant (:class:`ClosedLoop`),
-  integrated by ``jaxctl.simulate`` with classic RK4 at 0.01 ms, all scenarios through ``jaxctl.sweep``.
-- **jaxctl RK4, continuous loop, batch-last** (:class:`BlockLoop`): the same closed loop, equations,
-  RK4, step and ``simulate``, with ``b`` scenarios per jaxctl plant and the batch in the last (fast)
-  axis (``mrac_rates`` evaluated batch-last), blocks through ``jaxctl.sweep``; the disturbances' sines
-  with the scalar libm ``sin`` (``jnp.sin``) and with jaxctl's vectorisable float64 ``sin``
-  (``jaxctl._fastmath.sin``, here ``vector_sin``, within a few 1e-16 of ``np.sin``; :mod:`jaxctl.signals`
-  uses it, so the vmap row has it too). Their final states are checked against the vmap row on
-  all scenarios (within ~2e-13 block-relative).
+  ``mrac_rates`` and ``PlasmaSpray.dynamics`` of the library) as a jaxctl plant
+  (:class:`jaxctl.studies.mrmrac_batch.ClosedLoop`), integrated by ``jaxctl.simulate`` with classic RK4
+  at 0.01 ms, all scenarios through ``jaxctl.sweep``.
+- **jaxctl RK4, continuous loop, batch-last** (:class:`jaxctl.studies.mrmrac_batch.BlockLoop`): the
+  same closed loop, equations, RK4, step and ``simulate``, with ``b`` scenarios per jaxctl plant and
+  the batch in the last (fast) axis (``mrac_rates`` evaluated batch-last), blocks through
+  ``jaxctl.sweep``; the disturbances' sines with the scalar libm ``sin`` (``jnp.sin``) and with
+  jaxctl's vectorisable float64 ``sin`` (``jaxctl._fastmath.sin``, here ``vector_sin``, within a few
+  1e-16 of ``np.sin``; :mod:`jaxctl.signals` uses it, so the vmap row has it too). Their final states
+  are checked against the vmap row on all scenarios (within ~2e-13 block-relative).
 - **jaxctl sampled-data loop** (what the study simulates): ``simulate(PlasmaSpray, mrac(...))``: the
   controller samples every 0.01 ms, holds ``u`` (ZOH) and integrates its ODEs with ``y`` held; it differs
   from the continuous loop by the O(dt) hold error, so its matching tolerance is looser.
@@ -67,6 +68,7 @@ finite, but the gains K, K_f end up to 200 % off (outputs 1.5 %), so the study r
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import os
 import subprocess
@@ -91,16 +93,22 @@ import numpy as np  # noqa: E402
 import jaxctl  # noqa: E402
 from jaxctl._fastmath import sin as vector_sin  # noqa: E402
 from jaxctl._report import dumps, format_table  # noqa: E402
-from jaxctl.controllers._mrac import MRACVariables, mrac_params, mrac_rates  # noqa: E402
 from jaxctl.plants import PLASMA_U_MAX, PLASMA_U_MIN  # noqa: E402
 from jaxctl.studies import mrmrac as M  # noqa: E402
 from jaxctl.studies import mrmrac_sweep as S  # noqa: E402
+from jaxctl.studies.mrmrac_batch import (  # noqa: E402  # noqa: E402
+    BLOCKS,
+    BlockLoop,
+    block_final_states,
+    blocks,
+    continuous_final_state,
+    initial_state,
+)
 
 HORIZON = 50.0  # ms
 STEPS = 5000
 T_DIST = -float("inf")  # disturbances on from the start (see the module doc)
 N_DIST = 80
-BLOCKS = {"y": (0, 2), "y_m": (2, 4), "K": (4, 10), "L": (10, 19), "K_f": (19, 25), "L_f": (25, 34)}
 
 
 def batch(n: int) -> dict[str, np.ndarray]:
@@ -111,139 +119,10 @@ def batch(n: int) -> dict[str, np.ndarray]:
     return {"theta": theta[:n], "scenario": full["scenario"][:n]}
 
 
-class ClosedLoop:
-    """The continuous closed loop as a jaxctl plant: state (34,), no input, disturbance d (2,)."""
-
-    discrete, n_u, n_d, n_x, n_y = False, 0, 2, 34, 34
-
-    def __init__(self, theta):
-        self.plant, _ = M.plant_and_start()
-        gamma, sigma, lam = jnp.exp(theta)
-        self.params = mrac_params(M.A_M, M.B_M, gamma * jnp.asarray(M.LAMBDA_41), sigma=sigma, lam=lam)
-        self.r = jnp.asarray(M.R_DES)
-        self.lo, self.hi = jnp.asarray(PLASMA_U_MIN), jnp.asarray(PLASMA_U_MAX)
-
-    @staticmethod
-    def unpack(x):
-        b = {k: x[i:j] for k, (i, j) in BLOCKS.items()}
-        return b["y"], MRACVariables(b["y_m"], b["K"].reshape(3, 2), b["L"].reshape(3, 3),
-                                     b["K_f"].reshape(3, 2), b["L_f"].reshape(3, 3))  # fmt: skip
-
-    def dynamics(self, x, u, t, d):
-        y, v = self.unpack(x)
-        u = jnp.clip(-v.K @ y + v.L @ self.r, self.lo, self.hi)  # eq. (5), saturated
-        dv = mrac_rates(self.params, v, y, self.r)
-        return jnp.concatenate([self.plant.dynamics(y, u, t, d)] + [a.reshape(-1) for a in dv])
-
-    def output(self, x, u, t):
-        return x
-
-
-def _mv(a, v):
-    """``a @ v`` per batch member for ``a (p, q[, b])`` and batch-last ``v (q, b)``, written out."""
-    a = a if a.ndim == 3 else a[..., None]
-    return sum(a[:, j] * v[j] for j in range(a.shape[1]))
-
-
-class BlockLoop:
-    """``b`` continuous closed loops as ONE jaxctl plant, batch-last: its state ``(34 b,)`` is the
-    ``(34, b)`` array of the loops' states (rows in :data:`BLOCKS` order) flattened, so every operation
-    of a step is element-wise over the fast axis ``b`` and XLA fuses a step into a few vectorised loops.
-
-    The same equations as :class:`ClosedLoop`: :func:`jaxctl.controllers.mrac_rates` (eqs. 2, 10, 13)
-    evaluated batch-last, the plant of eq. (1) as :meth:`PlasmaSpray.dynamics` (``A (y - ybar) + B (u -
-    ubar) + d``, with ``A, B, ybar, ubar`` read from the plant) and the scenarios' disturbances
-    (:func:`scenario_disturbance`: the sum of sines of :func:`jaxctl.signals.smooth_random`, same keys)
-    with ``sin`` = ``sin_fn``. Random scenarios only (index >= 1).
-    """
-
-    discrete, n_u, n_d = False, 0, 0
-
-    def __init__(self, theta, scenario, sin_fn=vector_sin):
-        self.b = theta.shape[0]
-        self.n_x = self.n_y = 34 * self.b
-        self.plant, _ = M.plant_and_start()
-        gamma, sigma, lam = jnp.exp(theta).T
-        lam_41 = jnp.asarray(np.diag(M.LAMBDA_41))[:, :, None]
-        self.params = mrac_params(M.A_M, M.B_M, M.LAMBDA_41)._replace(
-            Lambda=lam_41 * gamma, sigma=sigma, lam=lam
-        )  # Lambda (3, 3, b) = diag(gamma * LAMBDA_41), sigma (b,), lam (b,): batch-last
-        keys = jax.vmap(lambda i: jax.random.fold_in(jax.random.key(0), i))(scenario)
-        amps = jnp.array([S.RANDOM_INJECTION, S.RANDOM_ARC])
-        sig = jax.vmap(lambda k: jaxctl.signals.smooth_random(k, 2, amps, S.RANDOM_BANDWIDTH, start=T_DIST))(
-            keys
-        )
-        self.amp, self.freq, self.phase = (  # (16, b): harmonic h of channel c in row 2 h + c
-            jnp.moveaxis(a, 0, -1).reshape(-1, self.b) for a in (sig.amplitude, sig.frequency, sig.phase)
-        )
-        self.start, self.sin = sig.start, sin_fn
-        self.r = jnp.asarray(M.R_DES)
-        self.lo, self.hi = jnp.asarray(PLASMA_U_MIN)[:, None], jnp.asarray(PLASMA_U_MAX)[:, None]
-
-    def disturbance(self, t):
-        """``d (2, b)`` at ``t``: ``-A (s_inj w_inj + s_arc w_arc)`` (as ``mrmrac.disturbance``)."""
-        terms = self.amp * self.sin(self.freq * t + self.phase)  # (16, b): the harmonics
-        w = sum(terms[2 * h : 2 * h + 2] for h in range(terms.shape[0] // 2))  # (2, b)
-        w = jnp.where(t >= self.start, w, 0.0)
-        dy = (
-            jnp.asarray(M.INJECTION_SENSITIVITY)[:, None] * w[0]
-            + jnp.asarray(M.ARC_SENSITIVITY)[:, None] * w[1]
-        )
-        return -_mv(self.plant.A, dy)
-
-    def dynamics(self, x, u, t, d):
-        X = x.reshape(34, self.b)
-        b = {k: X[i:j] for k, (i, j) in BLOCKS.items()}
-        y = b["y"]
-        v = MRACVariables(b["y_m"], b["K"].reshape(3, 2, -1), b["L"].reshape(3, 3, -1),
-                          b["K_f"].reshape(3, 2, -1), b["L_f"].reshape(3, 3, -1))  # fmt: skip
-        u = jnp.clip(-_mv(v.K, y) + sum(v.L[:, j] * self.r[j] for j in range(3)), self.lo, self.hi)  # eq. (5)
-        p = self.plant
-        dy = _mv(p.A, y - p.y_nominal[:, None]) + _mv(p.B, u - p.u_nominal[:, None]) + self.disturbance(t)
-        dv = mrac_rates(self.params, v, y, self.r)
-        return jnp.concatenate([dy] + [a.reshape(-1, self.b) for a in dv]).reshape(-1)
-
-    def output(self, x, u, t):
-        return x
-
-
-def initial_state(dtype=None):
-    _, y0 = M.plant_and_start()
-    z, L0 = jnp.zeros(6, y0.dtype), jnp.asarray(M.L0.ravel(), y0.dtype)
-    return jnp.concatenate([y0, y0, z, L0, z, L0]).astype(dtype or y0.dtype)
-
-
-def _null_controller():
-    return jaxctl.Controller(lambda y0, r0: (), lambda s, y, r, t: (jnp.zeros((0,), y.dtype), s))
-
-
-def continuous_fn(member):
-    plant, _ = M.plant_and_start()
-    loop = ClosedLoop(member["theta"])
-    dist = S.scenario_disturbance(plant, member["scenario"], T_DIST)
-    x0 = initial_state(loop.params.A_m.dtype)
-    return jaxctl.simulate(loop, _null_controller(), x0, None, dist, M.DT, STEPS).x_final
-
-
-def _block_fn(sin_fn):
-    def fn(member):
-        loop = BlockLoop(member["theta"], member["scenario"], sin_fn)
-        x0 = jnp.tile(initial_state(loop.params.A_m.dtype)[:, None], (1, loop.b)).reshape(-1)
-        x = jaxctl.simulate(loop, _null_controller(), x0, None, None, M.DT, STEPS).x_final
-        return x.reshape(34, loop.b).T
-
-    return fn
-
-
-block_fn = _block_fn(vector_sin)  # module-level functions: sweep caches one compilation per function
-block_fn_libm_sin = _block_fn(jnp.sin)
-
-
-def blocks(b: dict[str, np.ndarray], size: int) -> dict[str, np.ndarray]:
-    """``b`` cut into blocks of ``size`` members (the last padded with its last member)."""
-    n = len(b["scenario"])
-    idx = np.minimum(np.arange(-(-n // size) * size), n - 1).reshape(-1, size)
-    return {k: v[idx] for k, v in b.items()}
+continuous_fn = functools.partial(continuous_final_state, steps=STEPS, t_dist=T_DIST)
+# module-level functions: sweep caches one compilation per function
+block_fn = functools.partial(block_final_states, steps=STEPS, t_dist=T_DIST, sin_fn=vector_sin)
+block_fn_libm_sin = functools.partial(block_final_states, steps=STEPS, t_dist=T_DIST, sin_fn=jnp.sin)
 
 
 def sampled_fn(member):
@@ -383,7 +262,7 @@ def main(argv=None) -> int:
     figures["xla_flags"] = os.environ.get("XLA_FLAGS", "")
     if 0 in b["scenario"]:
         raise ValueError("the batch-last rows take random scenarios only (index >= 1)")
-    sample_loop = BlockLoop(b["theta"][idx], b["scenario"][idx])  # the sines' arguments over the horizon
+    sample_loop = BlockLoop(b["theta"][idx], b["scenario"][idx], T_DIST)  # the sines' arguments
     freq, phase = np.asarray(sample_loop.freq), np.asarray(sample_loop.phase)
     arg = np.stack([freq * t + phase for t in np.linspace(0.0, HORIZON, 1001)])
     sin_dev = float(np.max(np.abs(np.asarray(jax.jit(vector_sin)(arg)) - np.sin(arg)) / np.spacing(1.0)))
