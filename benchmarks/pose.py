@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from pathlib import Path
 
 import jax
 
@@ -26,6 +27,9 @@ jax.config.update("jax_enable_x64", True)
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 from scipy.optimize import least_squares  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "pose"))
+from pose_reference import rotation, stereo_residual  # noqa: E402
 
 from jaxctl._report import dumps, format_table, median_time  # noqa: E402
 from jaxctl.pose import BODY, body_model, fit_body, fit_limbs, kabsch, puppet, triangulate, walker, zed2  # noqa: E402
@@ -39,27 +43,6 @@ def frames(n: int):
     ul = np.concatenate([w.uv_left for w in walks])[:n]
     ur = np.concatenate([w.uv_right for w in walks])[:n]
     return ul, ur
-
-
-def _rot_np(a):
-    ca, cb, cg = np.cos(a)
-    sa, sb, sg = np.sin(a)
-    Rx = np.array([[1, 0, 0], [0, ca, -sa], [0, sa, ca]])
-    Ry = np.array([[cb, 0, sb], [0, 1, 0], [-sb, 0, cb]])
-    Rz = np.array([[cg, -sg, 0], [sg, cg, 0], [0, 0, 1]])
-    return Rx @ Ry @ Rz
-
-
-def _project_res(P, ol, orr, f, B, cu, cv):
-    x, y, z = P.T
-    return np.concatenate(
-        [
-            cu + f * x / z - ol[:, 0],
-            cv + f * y / z - ol[:, 1],
-            cu + f * (x - B) / z - orr[:, 0],
-            cv + f * y / z - orr[:, 1],
-        ]
-    )
 
 
 def _limb_np(R, psi, l1, l2, root):
@@ -98,7 +81,7 @@ def scipy_fits(cam, ul, ur, sample):
     for k in range(sample):
 
         def res(th, k=k):
-            return _project_res(model @ (_rot_np(th[:3]) @ R0[k]).T + th[3:], ol[k], orr[k], f, B, cu, cv)
+            return stereo_residual(model @ (rotation(th[:3]) @ R0[k]).T + th[3:], ol[k], orr[k], f, B, cu, cv)
 
         cost += least_squares(res, np.concatenate([np.zeros(3), s0[k]]), method="lm").cost
         for j, name in enumerate(LIMB_NAMES):
@@ -107,8 +90,8 @@ def scipy_fits(cam, ul, ur, sample):
             Rl, psi = inits[j][0][k], inits[j][1][k]
 
             def lres(th, Rl=Rl, k=k, j=j, l1=l1, l2=l2, lj=lj):
-                P = _limb_np(_rot_np(th[:3]) @ Rl, th[3:], l1, l2, roots[k, j])
-                return _project_res(P, ul[k, lj], ur[k, lj], f, B, cu, cv)
+                P = _limb_np(rotation(th[:3]) @ Rl, th[3:], l1, l2, roots[k, j])
+                return stereo_residual(P, ul[k, lj], ur[k, lj], f, B, cu, cv)
 
             cost += least_squares(lres, np.concatenate([np.zeros(3), psi]), method="lm").cost
     return time.perf_counter() - start, cost

@@ -2,6 +2,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from pose_reference import limb_points, rotation, stereo_residual
 from scipy.optimize import least_squares
 
 from jaxctl.pose import (
@@ -54,27 +55,9 @@ def test_noiseless_recovers_ground_truth():
     np.testing.assert_allclose(Rb @ np.swapaxes(Rb, -1, -2), np.broadcast_to(np.eye(3), Rb.shape), atol=1e-12)
 
 
-def _rot(a):
-    ca, cb, cg = np.cos(a)
-    sa, sb, sg = np.sin(a)
-    Rx = np.array([[1, 0, 0], [0, ca, -sa], [0, sa, ca]])
-    Ry = np.array([[cb, 0, sb], [0, 1, 0], [-sb, 0, cb]])
-    Rz = np.array([[cg, -sg, 0], [sg, cg, 0], [0, 0, 1]])
-    return Rx @ Ry @ Rz
-
-
 def _scipy_body(ol, orr, R0, s0, model):
     def res(th):
-        P = model @ (_rot(th[:3]) @ R0).T + th[3:]
-        x, y, z = P.T
-        return np.concatenate(
-            [
-                CU + F * x / z - ol[:, 0],
-                CV + F * y / z - ol[:, 1],
-                CU + F * (x - B) / z - orr[:, 0],
-                CV + F * y / z - orr[:, 1],
-            ]
-        )
+        return stereo_residual(model @ (rotation(th[:3]) @ R0).T + th[3:], ol, orr, F, B, CU, CV)
 
     return least_squares(res, np.concatenate([np.zeros(3), s0]), method="lm", xtol=1e-12, ftol=1e-12).cost
 
@@ -91,21 +74,6 @@ def test_noisy_body_cost_matches_scipy():
         ref = _scipy_body(ol[k], orr[k], np.asarray(R0[k]), np.asarray(s0[k]), model)
         assert float(fit.cost[k]) <= ref * (1 + 1e-6) + 1e-9
     assert np.all(np.asarray(fit.status) == FitStatus.CONVERGED)
-
-
-def _numpy_limb(R, psi, l1, l2, bend, root):
-    """NumPy reference of Table 1 / eq. 32 with the bend vector psi (see _puppet2)."""
-    lo = abs(l1 - l2) / (l1 + l2) + 0.02
-    n2 = psi @ psi
-    r = 1 - (1 - lo) * n2 / (1 + n2)
-    d = r * (l1 + l2)
-    s = (l1 + l2 + d) / 2
-    S = np.sqrt(max(s * (s - l1) * (s - l2) * (s - d), 0.0))  # Heron
-    h = 2 * S / d  # eq. 32
-    a = (l1**2 + d**2 - l2**2) / (2 * d)
-    u = psi / np.sqrt(n2) if n2 > 0 else np.array([0.0, bend])
-    mid = np.array([h * u[0], a, h * u[1]])
-    return np.stack([mid, [0.0, d, 0.0]]) @ R.T + root
 
 
 def test_noisy_limbs_cost_matches_scipy():
@@ -129,22 +97,14 @@ def test_noisy_limbs_cost_matches_scipy():
             th = np.array([0.1, -0.2, 0.05, 0.3, -0.1])
             Rt = np.asarray(euler_rotation(th[:3])) @ R0
             np.testing.assert_allclose(
-                _numpy_limb(Rt, th[3:], l1, l2, BEND[j], root),
+                limb_points(Rt, th[3:], l1, l2, BEND[j], root),
                 _limb_points(jnp.asarray(Rt), jnp.asarray(th[3:]), l1, l2, BEND[j], jnp.asarray(root))[0],
                 atol=1e-12,
             )
 
             def res(th, R0=R0, l1=l1, l2=l2, j=j, root=root, k=k, ol=ol, orr=orr):
-                P = _numpy_limb(_rot(th[:3]) @ R0, th[3:], l1, l2, BEND[j], root)
-                x, y, z = P.T
-                return np.concatenate(
-                    [
-                        CU + F * x / z - ol[k, :, 0],
-                        CV + F * y / z - ol[k, :, 1],
-                        CU + F * (x - B) / z - orr[k, :, 0],
-                        CV + F * y / z - orr[k, :, 1],
-                    ]
-                )
+                P = limb_points(rotation(th[:3]) @ R0, th[3:], l1, l2, BEND[j], root)
+                return stereo_residual(P, ol[k], orr[k], F, B, CU, CV)
 
             ref = least_squares(res, np.concatenate([np.zeros(3), psi0s[k]]), method="lm")
             assert float(out.limbs.cost[k, j]) <= ref.cost * (1 + 1e-4) + 1e-8
