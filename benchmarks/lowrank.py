@@ -1,22 +1,27 @@
 """Benchmark: the low-rank (Cadzow) filter on 1,000 noisy trajectories against a NumPy SVD loop.
 
-Workload: 1,000 series of 300 samples (damped sinusoids for rank 2, decaying exponentials for rank 1,
-plus Gaussian noise), AR window 12, exactly 20 iterations (``tol=0``), float64. jaxctl filters the
-whole batch in one call of :func:`jaxctl.filters.hankel_lowrank` (``method="eigh"``: LAPACK
-eigendecomposition of the 12 x 12 Gram matrix each iteration; ``method="subspace"``, the default:
-warm-started orthogonal iteration; both on the fused batch-last kernels of ``jaxctl.filters._kernels``,
-which never form the Hankel matrices). The baseline is plain NumPy, one series at a time,
-``np.linalg.svd`` of the 289 x 12 Hankel matrix and anti-diagonal averaging each iteration (timed on a
-sample, extrapolated).
-Times are medians of repeats after compilation, from the same run; "agreement" is the largest
-absolute difference from the NumPy result over the timed sample.
+Workload: 1,000 series of 300 samples (decaying exponentials for rank 1, one damped sinusoid for
+rank 2, three for rank 6, the pose pipeline's default; plus Gaussian noise), AR window 12, exactly 20
+iterations (``tol=0``), float64. jaxctl filters the whole batch in one call of
+:func:`jaxctl.filters.hankel_lowrank` (``method="eigh"``: LAPACK eigendecomposition of the 12 x 12 Gram
+matrix each iteration; ``method="subspace"``: warm-started orthogonal iteration, the last few series
+handed to LAPACK; the default ``"auto"`` runs it up to rank 2 and ``"eigh"`` above; both on the fused
+batch-last kernels of ``jaxctl.filters._kernels``, which never form the Hankel matrices). The baseline
+is plain NumPy, one series at a time, ``np.linalg.svd`` of the 289 x 12 Hankel matrix and anti-diagonal
+averaging each iteration (timed on a sample, extrapolated).
+Times are medians of repeats after compilation, NumPy and both methods timed in turn in each round (so
+that the ratios hold on a shared machine whose load drifts); "agreement" is the largest absolute
+difference from the NumPy result over the timed sample.
 
-    python benchmarks/lowrank.py [--series 1000] [--baseline-sample 100] [--repeats 3] [--json]
+    python benchmarks/lowrank.py [--series 1000] [--baseline-sample 100] [--repeats 3] [--ranks 1 2 6]
+        [--json]
 """
 
 from __future__ import annotations
 
 import argparse
+import functools
+import statistics
 import sys
 import time
 from pathlib import Path
@@ -27,26 +32,45 @@ jax.config.update("jax_enable_x64", True)
 
 import numpy as np  # noqa: E402
 
-from jaxctl._report import dumps, format_table, median_time  # noqa: E402
+from jaxctl._report import dumps, format_table  # noqa: E402
 from jaxctl.filters import hankel_lowrank  # noqa: E402
+from jaxctl.filters._hankel import SUBSPACE_MAX_RANK  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "filters"))
 from cadzow_reference import cadzow_numpy  # noqa: E402
 
 LENGTH, WINDOW, ITERS = 300, 12, 20
+RANKS = (1, 2, 6)  # 6: the pose pipeline's LRF-2D/3D default
 
 
 def trajectories(n: int, rank: int, seed: int = 0) -> np.ndarray:
-    """``(n, LENGTH)`` noisy signals of Hankel rank ``rank`` (1: exponential, 2: damped sinusoid)."""
+    """``(n, LENGTH)`` noisy signals of Hankel rank ``rank`` (1: exponential, even: ``rank/2`` sinusoids)."""
     rng = np.random.default_rng(seed)
     t = np.arange(LENGTH)
-    decay = rng.uniform(0.0, 0.01, (n, 1))
     if rank == 1:
+        decay = rng.uniform(0.0, 0.01, (n, 1))
         clean = rng.uniform(0.5, 2.0, (n, 1)) * np.exp(-decay * t)
     else:
-        freq, phase = rng.uniform(0.05, 0.5, (n, 1)), rng.uniform(0, 2 * np.pi, (n, 1))
-        clean = np.exp(-decay * t) * np.cos(freq * t + phase)
+        clean = 0.0
+        for _ in range(rank // 2):
+            decay = rng.uniform(0.0, 0.01, (n, 1))
+            freq, phase = rng.uniform(0.05, 0.5, (n, 1)), rng.uniform(0, 2 * np.pi, (n, 1))
+            clean = clean + np.exp(-decay * t) * np.cos(freq * t + phase)
     return clean + 0.2 * rng.standard_normal((n, LENGTH))
+
+
+def interleaved_medians(fns: dict, repeats: int) -> dict:
+    """Median wall time in seconds of each of ``fns`` (compiled), timed in turn ``repeats`` rounds.
+
+    Interleaving keeps the ratios fair when the load on a shared machine drifts during the run.
+    """
+    times = {name: [] for name in fns}
+    for _ in range(repeats):
+        for name, fn in fns.items():
+            start = time.perf_counter()
+            fn()
+            times[name].append(time.perf_counter() - start)
+    return {name: statistics.median(t) for name, t in times.items()}
 
 
 def main(argv=None) -> int:
@@ -54,36 +78,41 @@ def main(argv=None) -> int:
     parser.add_argument("--series", type=int, default=1000)
     parser.add_argument("--baseline-sample", type=int, default=100)
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--ranks", type=int, nargs="+", default=list(RANKS))
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
     sample = min(args.baseline_sample, args.series)
     figures, rows = {"series": args.series, "length": LENGTH, "window": WINDOW, "iterations": ITERS}, []
-    for rank in (1, 2):
+    for rank in args.ranks:
         y = trajectories(args.series, rank)
+        default = "subspace" if rank <= SUBSPACE_MAX_RANK else "eigh"  # what method="auto" runs
+        figures[f"rank{rank}_default_method"] = default
 
         def baseline(y=y, rank=rank):
             return np.stack([cadzow_numpy(y[i], WINDOW, rank, ITERS) for i in range(sample)])
 
+        def run(method, y=y, rank=rank):
+            out = hankel_lowrank(y, WINDOW, rank, max_iter=ITERS, tol=0.0, method=method)
+            return out.x.block_until_ready()
+
         x_ref = baseline()
-        t_ref = median_time(baseline, args.repeats) * args.series / sample
+        fns = {"numpy": baseline}
+        for method in ("eigh", "subspace"):
+            start = time.perf_counter()
+            x_jax = np.asarray(run(method))
+            figures[f"rank{rank}_{method}_first_call_s"] = time.perf_counter() - start
+            figures[f"rank{rank}_{method}_max_abs_diff"] = float(np.max(np.abs(x_jax[:sample] - x_ref)))
+            fns[method] = functools.partial(run, method)
+        times = interleaved_medians(fns, args.repeats)
+        t_ref = times["numpy"] * args.series / sample
         rows.append([f"NumPy SVD loop ({sample} timed)", rank, t_ref, 1e6 * t_ref / args.series, 1.0, 0.0])
         figures[f"rank{rank}_numpy_s_extrapolated"] = t_ref
         for method in ("eigh", "subspace"):
-
-            def run(y=y, rank=rank, method=method):
-                out = hankel_lowrank(y, WINDOW, rank, max_iter=ITERS, tol=0.0, method=method)
-                return out.x.block_until_ready()
-
-            start = time.perf_counter()
-            x_jax = np.asarray(run())
-            first = time.perf_counter() - start
-            t = median_time(run, args.repeats)
-            agree = float(np.max(np.abs(x_jax[:sample] - x_ref)))
-            rows.append([f"jaxctl hankel_lowrank {method}", rank, t, 1e6 * t / args.series, t_ref / t, agree])
+            t, agree = times[method], figures[f"rank{rank}_{method}_max_abs_diff"]
+            name = f"jaxctl hankel_lowrank {method}" + (" (default)" if method == default else "")
+            rows.append([name, rank, t, 1e6 * t / args.series, t_ref / t, agree])
             figures[f"rank{rank}_{method}_s"] = t
-            figures[f"rank{rank}_{method}_first_call_s"] = first
             figures[f"rank{rank}_{method}_speedup"] = t_ref / t
-            figures[f"rank{rank}_{method}_max_abs_diff"] = agree
     figures["devices"] = len(jax.devices())
     if args.json:
         print(dumps(figures))

@@ -36,6 +36,9 @@ from ._slra import LowRankResult, iterate
 
 __all__ = ["hankel", "hankel_average", "hankel_lowrank"]
 
+SUBSPACE_MAX_RANK = 2
+"""Largest rank for which ``method="auto"`` uses the subspace iteration (see :func:`hankel_lowrank`)."""
+
 
 def hankel(x, window: int) -> jax.Array:
     """Hankel embedding (eq. 16): ``X[..., k, j] = x[..., k + j]``.
@@ -128,7 +131,7 @@ def hankel_lowrank(
     tol: float = 1e-6,
     weights=None,
     mask=None,
-    method: str = "subspace",
+    method: str = "auto",
 ) -> LowRankResult:
     """Low-rank filter (LRF, eqs 14-19): structured (Hankel) rank-``r`` approximation of each series.
 
@@ -157,17 +160,20 @@ def hankel_lowrank(
         mask: optional boolean, broadcastable to ``x.shape``, **True where the sample is observed**;
             samples where it is false may hold NaN.
         method: how the top-``r`` subspace of the ``m x m`` Gram matrix is found each iteration.
-            ``"subspace"`` (default): orthogonal iteration warm-started from the previous
-            iteration's subspace (the first from LAPACK ``eigh``), run per series until the subspace
-            moves by ``100 eps`` (at most 100 products); elementwise, so it fuses on CPU.
-            ``"eigh"``: a batched LAPACK eigendecomposition every iteration. Both agree with an SVD
-            reference to ~1e-13 (float64) when ``lambda_{r+1} / lambda_r`` is not close to 1; when it
-            is, the subspace is ill-determined, ``"subspace"`` needs many products and ``"eigh"``
-            is cheaper. Measured on 1,000 x 300 samples, window 12, 20 iterations (2 shared CPU
-            cores, ``benchmarks/lowrank.py``; loaded machine, three runs, and one quiet run):
-            ``"subspace"`` 14.5-20x / 15x quiet (rank 1) and 8.4-10.3x / 7.7x quiet (rank 2) faster
-            than a NumPy SVD loop, ``"eigh"`` 3.5-6.6x; compiling takes longer (first call 7 s
-            against 4.7 s for ``"eigh"``).
+            ``"subspace"``: orthogonal iteration warm-started from the previous iteration's subspace
+            (the first from LAPACK ``eigh``), run per series until its predicted error is ``100 eps``
+            (at most 100 products); elementwise, so it fuses on CPU. The loop stops once only
+            ``ceil(B r / 64)`` of the ``B`` series are left, and hands those to LAPACK, so that a few
+            series with ``lambda_{r+1} / lambda_r ~ 1`` (slow to converge) do not hold up the batch;
+            when many series are like that, ``"eigh"`` is cheaper. ``"eigh"``: a batched LAPACK
+            eigendecomposition every iteration. ``"auto"`` (default): ``"subspace"`` for
+            ``rank <= 2``, ``"eigh"`` above, where a product costs ``O(m r^2)`` and more of them are
+            needed (``benchmarks/lowrank.py``, 20 iterations on 1,000 x 300 samples, window 12:
+            ``"subspace"`` is 2x faster than ``"eigh"`` at rank 2, 2.3x slower at rank 4 and 2.6x
+            slower at rank 6). The default is 13.7x (rank 1), 8.8x (rank 2) and 5.4x (rank 6) faster
+            than a NumPy SVD loop on a quiet 2-core CPU (12-20x, 11-15x, 4.4-5.8x under load, which
+            slows NumPy more; timed in turn, same run). Both agree with
+            an SVD reference to ~1e-13 (float64) when ``lambda_{r+1} / lambda_r`` is not close to 1.
 
     Returns:
         :class:`LowRankResult` ``(x (..., L), iterations (...), rel_change (...), status (...))``.
@@ -192,8 +198,10 @@ def hankel_lowrank(
     tol_c = concrete(tol)
     if tol_c is None or tol_c.ndim or not np.isfinite(tol_c) or tol_c < 0:
         raise ValueError(f"tol must be a finite Python number >= 0, got {tol!r}")
-    if method not in ("eigh", "subspace"):
-        raise ValueError(f"method must be 'eigh' or 'subspace', got {method!r}")
+    if method not in ("auto", "eigh", "subspace"):
+        raise ValueError(f"method must be 'auto', 'eigh' or 'subspace', got {method!r}")
+    if method == "auto":
+        method = "subspace" if r <= SUBSPACE_MAX_RANK else "eigh"
     mask, w = mask_and_weights(x, mask, weights)
     if math.prod(x.shape) == 0:
         lead = x.shape[:-1]

@@ -23,12 +23,14 @@ with ``i`` over kept and ``j`` over discarded eigenvectors. This module defines 
 from __future__ import annotations
 
 import functools
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 from ._kernels import chain_sum
+from ._kernels import keep as _keep
 
 __all__ = [
     "eigh_subspace",
@@ -140,18 +142,6 @@ def eigh_subspace_last(G: jax.Array, rank: int) -> jax.Array:
     return _to_last(eigh_subspace(_to_lead(G), rank))
 
 
-def _keep(x: jax.Array) -> jax.Array:
-    """``x``, computed once: an identity matrix product, which XLA never fuses into its consumers.
-
-    Written elementwise, the subspace step's small per-series reductions (norms, inner products, ``G Q``)
-    are fused by XLA:CPU into every loop that reads them and recomputed per element; materialising them
-    cuts a 9-step warm-started iteration on 1,000 series at rank 2 from 5.5 to 2.2 ms (CPU time).
-    """
-    n = x.shape[0]
-    eye = jnp.eye(n, dtype=x.dtype)
-    return jnp.matmul(eye, x.reshape(n, -1), precision=jax.lax.Precision.HIGHEST).reshape(x.shape)
-
-
 def _dots(a: jax.Array, b: jax.Array) -> jax.Array:
     """``sum(a * b, 0)`` over the rows of ``(m, B)`` as elementwise adds."""
     return chain_sum(a[i] * b[i] for i in range(a.shape[0]))
@@ -186,17 +176,27 @@ def _distance(Q: jax.Array, Qn: jax.Array) -> jax.Array:
     return jnp.sqrt(chain_sum(_dots(v, v) for v in res))
 
 
-def subspace_iteration_last(G: jax.Array, Q0: jax.Array, max_steps: int) -> tuple[jax.Array, jax.Array]:
+class SubspaceIteration(NamedTuple):
+    """Result of :func:`subspace_iteration_last`: basis ``Q (m, r, B)``, ``steps`` taken, ``done (B,)``."""
+
+    Q: jax.Array
+    steps: jax.Array
+    done: jax.Array
+
+
+def subspace_iteration_last(G: jax.Array, Q0: jax.Array, max_steps: int, spare: int = 0) -> SubspaceIteration:
     """Orthogonal iteration ``Q <- orth(G Q)`` on batch-last ``G (m, m, B)`` from ``Q0 (m, r, B)``.
 
-    A series is done when its subspace moves by at most ``100 eps`` in one step, or, once the move is
-    below ``sqrt(eps)``, when it stops shrinking (the rounding floor, which lies above ``100 eps`` when
-    ``lambda_1 / lambda_r`` is large). The loop runs until every series is done or ``max_steps``; the
-    error shrinks by ``lambda_{r+1} / lambda_r`` per step (in the benchmark, 5-15 steps per Cadzow
-    iteration when warm-started from the previous one).
+    The error shrinks by ``rho = lambda_{r+1} / lambda_r`` per step, so the error of the new basis is
+    about ``move * rho``, with ``move`` the subspace's last move and ``rho`` estimated by the ratio of the
+    last two moves. A series is done when that predicted error ``move^2 / previous move`` is at most
+    ``100 eps``, or, once the move is below ``sqrt(eps)``, when the move stops shrinking (the rounding
+    floor, which lies above ``100 eps`` when ``lambda_1 / lambda_r`` is large). The loop runs until at
+    most ``spare`` series are not done, or ``max_steps``; in the benchmark, 4-14 steps per Cadzow
+    iteration when warm-started from the previous one.
 
     Returns:
-        ``(Q (m, r, B), steps)`` with ``steps`` the ``int32`` number of products taken.
+        :class:`SubspaceIteration` ``(Q (m, r, B), steps, done (B,))`` (``steps``: ``int32`` products).
     """
     eps = float(jnp.finfo(G.dtype).eps)
     tol, near = 100 * eps, float(np.sqrt(eps))
@@ -204,18 +204,42 @@ def subspace_iteration_last(G: jax.Array, Q0: jax.Array, max_steps: int) -> tupl
 
     def cond(c):
         k, _, _, done = c
-        return (k < max_steps) & ~jnp.all(done)
+        return (k < max_steps) & (jnp.sum(~done) > spare)
 
     def body(c):
         k, Q, prev, done = c
         Qn = _orthonormalise_last(_keep(_matmul_last(G, Q)), Q)
         move = _distance(Q, Qn)
-        done = done | (move <= tol) | ((move < near) & (move >= prev))
+        predicted = jnp.where(k > 0, move * move / prev, move)  # error of Qn: move * rho
+        done = done | (predicted <= tol) | ((move < near) & (move >= prev))
         return k + 1, Qn, move, done
 
     inf = jnp.full((B,), jnp.inf, G.dtype)
-    k, Q, _, _ = jax.lax.while_loop(cond, body, (jnp.int32(0), Q0, inf, jnp.zeros((B,), bool)))
-    return Q, k
+    k, Q, _, done = jax.lax.while_loop(cond, body, (jnp.int32(0), Q0, inf, jnp.zeros((B,), bool)))
+    return SubspaceIteration(Q, k, done)
+
+
+def finish_by_eigh(G: jax.Array, Q: jax.Array, done: jax.Array, spare: int) -> jax.Array:
+    """Replace the basis of up to ``spare`` series that are not ``done`` by LAPACK's: ``Q (m, r, B)``.
+
+    LAPACK costs about as much per series as 45 products at rank 2 (window 12), but only the stragglers
+    pay it, and the batch no longer waits for its slowest series (``lambda_{r+1} / lambda_r ~ 1``).
+    """
+    idx = jnp.nonzero(~done, size=spare, fill_value=G.shape[-1])[0]
+    fixed = eigh_subspace_last(jnp.take(G, idx, axis=-1, mode="clip"), Q.shape[1])
+    return Q.at[:, :, idx].set(fixed, mode="drop")
+
+
+_SPARE_DIVISOR = 64
+
+
+def _spare(B: int, r: int) -> int:
+    """How many of ``B`` series :func:`finish_by_eigh` takes: ``ceil(B r / 64)``.
+
+    Tuned on the benchmark (1,000 series, window 12): at rank 2 their LAPACK calls cost about two
+    products for the whole batch and save 3-6 products per Cadzow iteration; 8 to 64 series time alike.
+    """
+    return max(1, -(-B * r // _SPARE_DIVISOR))
 
 
 @functools.partial(jax.custom_jvp, nondiff_argnums=(2, 3))
@@ -224,13 +248,16 @@ def top_subspace_last(
 ) -> jax.Array:
     """:func:`top_subspace` for batch-last ``G (m, m, B)`` and ``Q0 (m, r, B)``: ``Q (m, r, B)``.
 
-    ``"subspace"`` runs :func:`subspace_iteration_last` (elementwise, fuses on CPU); ``"eigh"`` is
-    LAPACK. Same derivative as :func:`top_subspace` (only ``Q Q^T`` is differentiated).
+    ``"subspace"`` runs :func:`subspace_iteration_last` (elementwise, fuses on CPU) until at most
+    :func:`_spare` series are left, then :func:`finish_by_eigh` on those; ``"eigh"`` is LAPACK. Same
+    derivative as :func:`top_subspace` (only ``Q Q^T`` is differentiated).
     """
     if method == "eigh":
         return eigh_subspace_last(G, Q0.shape[1])
     if method == "subspace":
-        return subspace_iteration_last(G, Q0, max_steps)[0]
+        spare = _spare(G.shape[-1], Q0.shape[1])
+        it = subspace_iteration_last(G, Q0, max_steps, spare)
+        return finish_by_eigh(G, it.Q, it.done, spare)
     raise ValueError(f"method must be 'eigh' or 'subspace', got {method!r}")
 
 

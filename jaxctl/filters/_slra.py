@@ -33,7 +33,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._kernels import dot_rows
+from ._kernels import dot_rows, sum_rows_of
 
 __all__ = ["LowRankResult", "LowRankStatus", "iterate"]
 
@@ -98,12 +98,26 @@ def _sq_norm(a, batch_last):
     return dot_rows(a, a) if batch_last else jnp.sum(a * a, -1)
 
 
-def _one_step(step, y, w, x, Q, batch_last=False):
+def _sq_diff(a, b):
+    d = a - b
+    return d * d
+
+
+def _sq_dist(a, b, batch_last):
+    """``||a - b||^2`` per series; batch-last without materialising ``a - b`` (a pass over memory)."""
+    return sum_rows_of(_sq_diff, a, b) if batch_last else jnp.sum(_sq_diff(a, b), -1)
+
+
+def _one_step(step, y, w, x, Q, act, batch_last=False):
+    """One iteration for the series where ``act (B,)`` is true (the others keep ``x, Q``)."""
     z = x if isinstance(step, _no_weights) else x + w * (y - x)
     xn, Qn = step(z, Q)
-    dx = xn - x
+    # select before taking the change: the change then reads the new state, which the loop stores anyway;
+    # taken from the step's output, XLA fuses the whole step into both and runs it twice
+    xn = jnp.where(_bcast(act, xn, batch_last), xn, x)
+    Qn = jnp.where(_bcast(act, Qn, batch_last), Qn, Q)
     tiny = jnp.finfo(x.dtype).tiny
-    rel = jnp.sqrt(_sq_norm(dx, batch_last)) / jnp.maximum(jnp.sqrt(_sq_norm(x, batch_last)), tiny)
+    rel = jnp.sqrt(_sq_dist(xn, x, batch_last)) / jnp.maximum(jnp.sqrt(_sq_norm(x, batch_last)), tiny)
     return xn, Qn, rel
 
 
@@ -121,12 +135,12 @@ def _while(init, step, max_iter, tol, y, w, batch_last=False):
         return jnp.any(~c.done) & (jnp.max(c.iterations, initial=0) < max_iter)
 
     def body(c):
-        xn, Qn, rel = _one_step(step, y, w, c.x, c.Q, batch_last)
         act = ~c.done
+        xn, Qn, rel = _one_step(step, y, w, c.x, c.Q, act, batch_last)
         done = c.done | (rel <= tol) | ~jnp.isfinite(rel) | (c.iterations + 1 >= max_iter)
         return _Loop(
-            jnp.where(_bcast(act, xn, batch_last), xn, c.x),
-            jnp.where(_bcast(act, Qn, batch_last), Qn, c.Q),
+            xn,
+            Qn,
             c.iterations + act.astype(jnp.int32),
             jnp.where(act, rel, c.rel_change),
             done,
@@ -147,10 +161,8 @@ def _replay(init, step, max_iter, batch_last, y, w, iterations):
 
     def body(c, k):
         x, Q = c
-        xn, Qn, _ = _one_step(step, y, w, x, Q, batch_last)
-        act = k < iterations
-        xn = jnp.where(_bcast(act, xn, batch_last), xn, x)
-        return (xn, jnp.where(_bcast(act, Qn, batch_last), Qn, Q)), None
+        xn, Qn, _ = _one_step(step, y, w, x, Q, k < iterations, batch_last)
+        return (xn, Qn), None
 
     steps = jnp.arange(max_iter, dtype=jnp.int32)
     return jax.lax.scan(body, (y, init(y)), steps)[0][0]

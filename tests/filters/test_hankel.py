@@ -96,9 +96,10 @@ def test_weights_one_is_a_single_ssa_pass():
     assert int(out.iterations) == 2  # the second pass changes nothing
 
 
-def test_batch_vmap_jit_eager_agree():
+@pytest.mark.parametrize("method", ["eigh", "subspace"])
+def test_batch_vmap_jit_eager_agree(method):
     y = CLEAN + 0.1 * RNG.standard_normal((2, 2, 80))
-    f = lambda v: hankel_lowrank(v, 12, 4, max_iter=15, tol=1e-8)  # noqa: E731
+    f = lambda v: hankel_lowrank(v, 12, 4, max_iter=15, tol=1e-8, method=method)  # noqa: E731
     batched = f(y)
     assert batched.x.shape == y.shape and batched.iterations.shape == (2, 2)
     single = [[f(y[i, j]) for j in range(2)] for i in range(2)]
@@ -137,13 +138,14 @@ def test_grad_is_finite_for_repeated_singular_values():
     assert np.abs(np.asarray(gy)).max() > 0
 
 
-def test_second_call_compiles_nothing():
+@pytest.mark.parametrize("method", ["eigh", "subspace"])
+def test_second_call_compiles_nothing(method):
     y = CLEAN + 0.1 * RNG.standard_normal(80)
-    hankel_lowrank(y, 12, 4, max_iter=15, tol=0.0)
+    hankel_lowrank(y, 12, 4, max_iter=15, tol=0.0, method=method)
     before = _hankel._filter._cache_size()
-    hankel_lowrank(y + 1.0, 12, 4, max_iter=15, tol=0.0)
+    hankel_lowrank(y + 1.0, 12, 4, max_iter=15, tol=0.0, method=method)
     assert _hankel._filter._cache_size() == before
-    counter = TraceCounter(lambda v: hankel_lowrank(v, 12, 4, max_iter=15, tol=0.0).x)
+    counter = TraceCounter(lambda v: hankel_lowrank(v, 12, 4, max_iter=15, tol=0.0, method=method).x)
     jf = jax.jit(counter)
     jf(y)
     jf(2 * y)
@@ -160,6 +162,16 @@ def test_float32_in_float32_out_with_float32_accuracy(method):
     err = np.abs(np.asarray(out.x, np.float64) - ref).max() / np.abs(ref).max()
     # measured 5e-7 (subspace) and 1.7e-6 (eigh): 4-14 float32 eps after 15 iterations
     assert err < 100 * np.finfo(np.float32).eps, err
+
+
+@pytest.mark.parametrize("rank, chosen, other", [(2, "subspace", "eigh"), (4, "eigh", "subspace")])
+def test_auto_method_is_subspace_at_low_rank_and_eigh_above(rank, chosen, other):
+    y = CLEAN + 0.05 * RNG.standard_normal((3, 80))
+    run = lambda method: np.asarray(hankel_lowrank(y, 12, rank, max_iter=15, tol=0.0, method=method).x)  # noqa: E731
+    auto = np.asarray(hankel_lowrank(y, 12, rank, max_iter=15, tol=0.0).x)
+    np.testing.assert_array_equal(auto, run(chosen))
+    assert not np.array_equal(auto, run(other))  # the two methods differ in the last bits
+    np.testing.assert_allclose(auto, run(other), atol=1e-12)
 
 
 @pytest.mark.parametrize(
