@@ -1,14 +1,18 @@
-"""Benchmark: puppet-II fits (eqs 26-33) of 1,000 frames, vmapped JAX LM against scipy per frame.
+"""Benchmark: puppet-II fits (eqs 26-33) of 1,000 frames, batched JAX LM against scipy per frame.
 
 Workload: 1,000 noisy frames (5 synthetic walks of 210 frames, 1 px noise, no gaps or swaps) seen by
 the Zed2-like camera; per frame one rigid-body fit (6 unknowns, 24 residuals) and four limb fits (5
 unknowns, 8 residuals each), from the same Kabsch starting points. jaxctl fits all frames in one call
-of :func:`jaxctl.pose.fit_body` and one of :func:`jaxctl.pose.fit_limbs` (Levenberg-Marquardt,
-vmapped, forward-mode Jacobians). The baseline is ``scipy.optimize.least_squares(method="lm")``
-(MINPACK, finite-difference Jacobians) with NumPy residuals, one problem at a time, timed on a sample
-of frames and extrapolated; its starting points are computed outside its timing. Times are medians
-of repeats after compilation, from the same run; "cost" is the summed half squared reprojection error
-(px^2) over the sampled frames.
+of :func:`jaxctl.pose.fit_body` and one of :func:`jaxctl.pose.fit_limbs` (Levenberg-Marquardt over
+the batch, forward-mode Jacobians, the work following the number of fits still iterating). The
+baseline is ``scipy.optimize.least_squares(method="lm")`` (MINPACK, finite-difference Jacobians) with
+NumPy residuals, one problem at a time, timed on a sample of frames and extrapolated; its starting
+points are computed outside its timing. Times are medians of repeats after compilation, from the same
+run; "cost" is the summed half squared reprojection error (px^2) over the sampled frames.
+
+Measured on a quiet 2-core CPU (December 2026, ``--repeats 5``): jaxctl 0.39 s, scipy 32.7 s
+extrapolated, 84x (goal 20x). The vmapped LM before :func:`jaxctl.pose._lm.levenberg_marquardt_batch`
+took 0.9-1.3 s (15-30x): one slow frame kept the whole batch iterating to ``max_iter``.
 
     python benchmarks/pose.py [--frames 1000] [--baseline-sample 100] [--repeats 3] [--json]
 """
@@ -134,7 +138,7 @@ def main(argv=None) -> int:
         print(dumps(result))
         return 0
     rows = [
-        ["jaxctl vmapped LM", t_jax, jax_cost, 1.0],
+        ["jaxctl batched LM", t_jax, jax_cost, 1.0],
         [f"scipy lm per frame (x{args.frames // n} from {n})", t_scipy, scipy_cost, t_scipy / t_jax],
     ]
     print(

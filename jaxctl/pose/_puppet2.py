@@ -17,8 +17,8 @@ rotation is a natural standing pose (Table 1 bends in ``x``; the two differ by a
 ``y``, absorbed by the limb's own rotation). The limb is rotated by its own ``R`` and attached to the
 fitted root joint (eq. 33); its cost is eq. 31 over the middle and end joints.
 
-Solver: :func:`~jaxctl.pose._lm.levenberg_marquardt` with multiplicative rotation updates, vmapped
-over all frames (and limbs) at once. The paper's ``(alpha, beta, gamma, r)`` is singular at the
+Solver: :func:`~jaxctl.pose._lm.levenberg_marquardt_batch` with multiplicative rotation updates, over
+all frames (and limbs) at once. The paper's ``(alpha, beta, gamma, r)`` is singular at the
 straight limb ``r = 1`` (a frequent optimum under noise): there the spin about the root-end axis is
 undetermined and the bend acts like a polar radius, and Gauss-Newton crawls. The limb is therefore
 solved with a rotation and a 2-vector ``psi`` giving the bend direction and size,
@@ -39,7 +39,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._camera import StereoCamera, project, triangulate
-from ._lm import levenberg_marquardt
+from ._lm import euler_rotation, levenberg_marquardt, levenberg_marquardt_batch
 from ._skeleton import BODY, LIMBS, Puppet, body_model, nose_model, puppet
 
 __all__ = ["BodyFit", "LimbFit", "Puppet2Result", "fit_body", "fit_limbs", "kabsch", "puppet2"]
@@ -121,30 +121,32 @@ def _stereo_residual(cam, points, obs_l, obs_r, w):
 
 
 def _retract_body(x, d):
-    from ._lm import euler_rotation
-
     R, s = x
     return euler_rotation(d[:3]) @ R, s + d[3:]
 
 
+def _body_residual(x, args):
+    """Stereo residuals ``(4 K 6,)`` px of the body pose ``x = (R, s)``; ``args = ((cam, model), (obs_l,
+    obs_r, w))`` with observations ``(K, 6, 2)`` and weights ``(K, 6)``."""
+    R, s = x
+    (cam, model), (obs_l, obs_r, w) = args
+    return _stereo_residual(cam, model @ R.T + s, obs_l, obs_r, w)
+
+
 def _fit_body_one(cam, model, obs_l, obs_r, w, R0, s0, max_iter):
     """One rigid fit to ``K`` frames of observations ``(K, 6, 2)`` (``K = 1``: one frame)."""
-
-    def residual(x, args):
-        R, s = x
-        cam, model, obs_l, obs_r, w = args
-        return _stereo_residual(cam, model @ R.T + s, obs_l, obs_r, w)
-
-    args = (cam, model, obs_l, obs_r, w)
-    res = levenberg_marquardt(residual, _retract_body, (R0, s0), 6, args, max_iter)
+    args = ((cam, model), (obs_l, obs_r, w))
+    res = levenberg_marquardt(_body_residual, _retract_body, (R0, s0), 6, args, max_iter)
     R, s = res.x
     return BodyFit(R, s, model @ R.T + s, res.cost, res.iterations, res.status)
 
 
 @functools.partial(jax.jit, static_argnames="max_iter")
 def _fit_body_batch(cam, model, obs_l, obs_r, w, R0, s0, max_iter):
-    fit = jax.vmap(_fit_body_one, (None, None, 0, 0, 0, 0, 0, None))
-    return fit(cam, model, obs_l[:, None], obs_r[:, None], w[:, None], R0, s0, max_iter)._replace(points=None)
+    """Body fits of ``N`` frames ``(N, 6, 2)`` (``points`` left ``None``)."""
+    args = (obs_l[:, None], obs_r[:, None], w[:, None])
+    res = levenberg_marquardt_batch(_body_residual, _retract_body, (R0, s0), 6, args, (cam, model), max_iter)
+    return BodyFit(*res.x, None, res.cost, res.iterations, res.status)
 
 
 def _dtype_of(*arrays):
@@ -165,7 +167,7 @@ def _check_uv(uv_left, uv_right):
 def fit_body(
     cam: StereoCamera, uv_left, uv_right, p: Puppet | None = None, *, init=None, max_iter: int = 100
 ) -> BodyFit:
-    """Eqs 26-30: fit the rigid body to every frame (vmapped LM).
+    """Eqs 26-30: fit the rigid body to every frame (batched LM).
 
     Args:
         cam: the camera.
@@ -223,21 +225,16 @@ def _limb_points(R, psi, l1, l2, bend, root):
     return local @ R.T + root, r, R @ spin
 
 
-def _fit_limb_one(cam, l1, l2, bend, root, obs_l, obs_r, R0, psi0, max_iter):
-    from ._lm import euler_rotation
+def _limb_residual(x, args):
+    """Stereo residuals ``(8,)`` px of the limb ``x = (R, psi)``; ``args = (cam, (l1, l2, bend, root,
+    obs_l, obs_r))`` with observations ``(2, 2)`` of the middle and end joints."""
+    cam, (l1, l2, bend, root, obs_l, obs_r) = args
+    pts = _limb_points(x[0], x[1], l1, l2, bend, root)[0]
+    return _stereo_residual(cam, pts, obs_l, obs_r, jnp.ones(2, pts.dtype))
 
-    def residual(x, args):
-        cam, l1, l2, bend, root, obs_l, obs_r = args
-        pts = _limb_points(x[0], x[1], l1, l2, bend, root)[0]
-        return _stereo_residual(cam, pts, obs_l, obs_r, jnp.ones(2, pts.dtype))
 
-    def retract(x, d):
-        return euler_rotation(d[:3]) @ x[0], x[1] + d[3:]
-
-    args = (cam, l1, l2, bend, root, obs_l, obs_r)
-    res = levenberg_marquardt(residual, retract, (R0, psi0), 5, args, max_iter)
-    pts, r, R = _limb_points(*res.x, l1, l2, bend, root)
-    return R, r, pts, res.cost, res.iterations, res.status
+def _retract_limb(x, d):
+    return euler_rotation(d[:3]) @ x[0], x[1] + d[3:]
 
 
 def _limb_init(cam, l1, l2, bend, root, obs_l, obs_r):
@@ -253,17 +250,21 @@ def _limb_init(cam, l1, l2, bend, root, obs_l, obs_r):
 
 @functools.partial(jax.jit, static_argnames="max_iter")
 def _fit_limbs_batch(cam, l1, l2, bend, roots, obs_l, obs_r, max_iter):
-    inner = jax.vmap(_limb_init, (None, 0, 0, 0, 0, 0, 0))
-    R0, psi0 = jax.vmap(inner, (None, None, None, None, 0, 0, 0))(cam, l1, l2, bend, roots, obs_l, obs_r)
-    fit = jax.vmap(_fit_limb_one, (None, 0, 0, 0, 0, 0, 0, 0, 0, None))
-    fit = jax.vmap(fit, (None, None, None, None, 0, 0, 0, 0, 0, None))
-    return fit(cam, l1, l2, bend, roots, obs_l, obs_r, R0, psi0, max_iter)
+    """Limb fits of ``N`` frames: ``l1, l2, bend (4,)``, ``roots (N, 4, 3)``, ``obs (N, 4, 2, 2)``."""
+    N = roots.shape[0]
+    per_limb = tuple(jnp.tile(a, N) for a in (l1, l2, bend))
+    args = per_limb + tuple(a.reshape((4 * N,) + a.shape[2:]) for a in (roots, obs_l, obs_r))
+    x0 = jax.vmap(_limb_init, (None, 0, 0, 0, 0, 0, 0))(cam, *args)
+    res = levenberg_marquardt_batch(_limb_residual, _retract_limb, x0, 5, args, cam, max_iter)
+    pts, r, R = jax.vmap(_limb_points)(*res.x, *args[:4])
+    out = (R, r, pts, res.cost, res.iterations, res.status)
+    return tuple(a.reshape((N, 4) + a.shape[1:]) for a in out)
 
 
 def fit_limbs(
     cam: StereoCamera, uv_left, uv_right, roots, p: Puppet | None = None, *, max_iter: int = 100
 ) -> LimbFit:
-    """Eqs 31-33: fit the four limbs, attached at ``roots``, in every frame (vmapped LM).
+    """Eqs 31-33: fit the four limbs, attached at ``roots``, in every frame (batched LM).
 
     Args:
         cam: the camera.

@@ -129,3 +129,27 @@ def test_fit_cost_gradient_in_limb_length_is_the_envelope():
 
     g = jax.grad(cost)(jnp.asarray(p.thigh))
     assert float(g) == pytest.approx(_directional_fd(cost, p.thigh, 1.0, 1e-6), rel=1e-4)
+
+
+def test_lm_batch_equals_vmap_and_hessian_option():
+    """The batch driver (chunks of 4, padded) gives each problem its own loop's iterates; the exact
+    Hessian option reaches the same minimum in fewer iterations."""
+    from jaxctl.pose._lm import levenberg_marquardt_batch
+
+    rng = np.random.default_rng(1)
+    a = rng.uniform(0.5, 3.0, 10)
+    y = a[:, None] * np.exp(-rng.uniform(0.2, 2.0, 10)[:, None] * T) + 0.05 * rng.normal(size=(10, T.size))
+    y = jnp.asarray(y)
+    x0 = (jnp.ones(10), -0.5 * jnp.ones(10))
+    ref = jax.vmap(lambda x, y: levenberg_marquardt(_exp_residual, _add, x, 2, y))(x0, y)
+    out = jax.jit(
+        lambda x, y: levenberg_marquardt_batch(lambda x, a: _exp_residual(x, a[1]), _add, x, 2, y, chunk=4)
+    )(x0, y)
+    np.testing.assert_array_equal(out.iterations, ref.iterations)
+    np.testing.assert_allclose(out.x[0], ref.x[0], rtol=1e-12)
+    np.testing.assert_allclose(out.cost, ref.cost, rtol=1e-12)
+    newton = jax.vmap(lambda x, y: levenberg_marquardt(_exp_residual, _add, x, 2, y, hessian_after=0))(x0, y)
+    np.testing.assert_allclose(newton.cost, ref.cost, rtol=1e-6)
+    assert np.all(np.asarray(newton.status) == 0) and int(jnp.sum(newton.iterations)) <= int(
+        jnp.sum(ref.iterations)
+    )
