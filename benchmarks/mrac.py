@@ -57,12 +57,15 @@ which use the vectorised ``sin``): 23.1 s, 99x; the batch-last rows agree with t
 2.4e-13 on all 10,000. The study's sampled-data loop (43.0 s, vmap) sits 1.9e-2 from the continuous
 loop (the hold error at gamma = 40, sigma = 1e8), which solve_ivp matches at rtol 1e-3: 11x. Under
 load (load average 5-8, other jobs sharing the cores) the same command gave 304x, 527x and 134x for the
-batch-last row (solve_ivp itself then took 280-968 ms per scenario): quote the quiet run. Float32:
+batch-last row (solve_ivp itself then took 280-968 ms per scenario): quote the quiet run. A second quiet
+run with ``--repeats 3`` (median of three timed sweeps per row): solve_ivp 266 ms per scenario; blocks of
+200: 7.67 s, **347x** (191x in CPU time); blocks of 400: 8.92 s, 298x; vmap per scenario 32.7 s, 82x;
+sampled-data loop 44.7 s, 8.7x. Float32:
 finite, but the gains K, K_f end up to 200 % off (outputs 1.5 %), so the study refuses float32
 (:func:`jaxctl.studies.mrmrac_sweep.require_float64`).
 
     python benchmarks/mrac.py [--scenarios 10000] [--sample 8] [--chunks 512] [--blocks 200,400]
-        [--cpu-devices 2] [--vector-width 512] [--json]
+        [--cpu-devices 2] [--vector-width 512] [--repeats 1] [--json]
 """
 
 from __future__ import annotations
@@ -221,6 +224,7 @@ def main(argv=None) -> int:
     parser.add_argument("--rtols", default="1e-3,1e-5,1e-7,1e-9,1e-11")
     parser.add_argument("--cpu-devices", type=int, default=1, help="CPU devices sweep shards over")
     parser.add_argument("--vector-width", type=int, default=512, help="XLA:CPU preferred vector width (bits)")
+    parser.add_argument("--repeats", type=int, default=1, help="timed runs of each jaxctl row (median)")
     parser.add_argument("--json", action="store_true")
     parser.add_argument("--float32-worker", default=None, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
@@ -288,13 +292,17 @@ def main(argv=None) -> int:
         jaxctl.sweep(fn, head, chunk_size=chunk, progress=False)
         first = time.perf_counter() - t0
         key = f"{name}, chunk {chunk}" if size is None else f"{name}, blocks of {size}"
-        t0, c0 = time.perf_counter(), time.process_time()
-        x = jaxctl.sweep(fn, data, chunk_size=chunk, progress=not args.json, label=key)
-        t, cpu = time.perf_counter() - t0, time.process_time() - c0
+        walls, cpus = [], []
+        for _ in range(args.repeats):
+            t0, c0 = time.perf_counter(), time.process_time()
+            x = jaxctl.sweep(fn, data, chunk_size=chunk, progress=not args.json, label=key)
+            walls.append(time.perf_counter() - t0)
+            cpus.append(time.process_time() - c0)
+        t, cpu = float(np.median(walls)), float(np.median(cpus))
         x = x.reshape(-1, 34)[:n]
         finals[key] = x
         per_call = min(chunk, n) if size is None else min(chunk * size, n)
-        figures["jaxctl"][key] = {"s": t, "cpu_s": cpu, "first_call_s": first,
+        figures["jaxctl"][key] = {"s": t, "cpu_s": cpu, "s_runs": walls, "first_call_s": first,
                                   "compile_s": first - t * per_call / n,
                                   "error": error(x[idx], ref)}  # fmt: skip
         per = next((v for k, v in finals.items() if k.startswith("continuous loop RK4, vmap")), None)

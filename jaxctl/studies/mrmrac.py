@@ -20,6 +20,19 @@ Choices where the text is silent (all parameters of :func:`run` or module consta
   steady-state error is ``metrics.steady_state_error`` of ``y - y_des`` over the last 10 % of the run;
   rejection time is the time after ``t_dist`` after which ``|y - y_des|`` stays inside ``BAND`` (10 % of
   the open-loop shift of the Fig. 4 step).
+
+Three claims do not hold with this plant (MRAC at ``gamma = 20`` stays bounded; MR-MRAC rejects the step in
+31.5 ms, not 20 ms; Fig. 5's T oscillation energy is not halved). Tested and not adopted (scratch runs,
+December 2026, not part of the library): unmodelled dynamics do not fix them. A first-order actuator lag
+``tau`` (a sensor lag or an input dead time of similar size acts alike) turns MRAC at ``gamma = 20`` into
+a sustained ~0.75 rad/ms limit cycle from ``tau ~ 0.65-0.7`` ms (Rohrs-type; ``gamma = 5`` and MR-MRAC
+with ``lambda = 1`` keep their SSE below one band up to 1 ms), but R-MRAC at ``sigma = 1e4`` (leakage
+``sigma Lambda ~ 2e-3``/ms) then oscillates alike, which breaks "SSE grows with sigma" from 0.65 ms and
+"inputs inside the limits" from 0.8 ms, and the rejection time grows (42 ms at 0.6 ms). No lag makes all
+18 claims hold; 16 hold at ``tau = 0.6`` ms only (0.55 and 0.65 ms each fail one more), where the MRAC
+oscillation still decays. Faster plant time constants shorten the rejection (22.6 ms at 1 / 1.6 ms,
+20.7 ms at 0.2 / 0.33 ms) but never to 20 ms; Fig. 5 does not move (at ``Lambda`` of eq. 33 MRAC and
+MR-MRAC give nearly the same loop for every lag tried).
 """
 
 from __future__ import annotations
