@@ -11,7 +11,7 @@ points are computed outside its timing. Times are medians of repeats after compi
 run; "cost" is the summed half squared reprojection error (px^2) over the sampled frames.
 
 Measured on a quiet 2-core CPU (December 2026, ``--repeats 5``): jaxctl 0.39 s, scipy 32.7 s
-extrapolated, 84x (goal 20x). The vmapped LM before :func:`jaxctl.pose._lm.levenberg_marquardt_batch`
+extrapolated, 84x (goal 20x). The vmapped LM before :func:`jaxctl.pose.levenberg_marquardt_batch`
 took 0.9-1.3 s (15-30x): one slow frame kept the whole batch iterating to ``max_iter``.
 
     python benchmarks/pose.py [--frames 1000] [--baseline-sample 100] [--repeats 3] [--json]

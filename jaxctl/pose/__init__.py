@@ -15,6 +15,7 @@ from ._lm import FitStatus as FitStatus
 from ._lm import LMResult as LMResult
 from ._lm import euler_rotation as euler_rotation
 from ._lm import levenberg_marquardt as levenberg_marquardt
+from ._lm import levenberg_marquardt_batch as levenberg_marquardt_batch
 from ._lm import rotation_euler as rotation_euler
 from ._metrics import acceleration_error as acceleration_error
 from ._metrics import bone_length_cv as bone_length_cv
@@ -99,6 +100,7 @@ __all__ = [
     "interpolate_missing",
     "kabsch",
     "levenberg_marquardt",
+    "levenberg_marquardt_batch",
     "moving_average",
     "mpjpe",
     "project",

@@ -134,7 +134,7 @@ def test_fit_cost_gradient_in_limb_length_is_the_envelope():
 def test_lm_batch_equals_vmap_and_hessian_option():
     """The batch driver (chunks of 4, padded) gives each problem its own loop's iterates; the exact
     Hessian option reaches the same minimum in fewer iterations."""
-    from jaxctl.pose._lm import levenberg_marquardt_batch
+    from jaxctl.pose import levenberg_marquardt_batch
 
     rng = np.random.default_rng(1)
     a = rng.uniform(0.5, 3.0, 10)
