@@ -10,9 +10,13 @@ NumPy residuals, one problem at a time, timed on a sample of frames and extrapol
 points are computed outside its timing. Times are medians of repeats after compilation, from the same
 run; "cost" is the summed half squared reprojection error (px^2) over the sampled frames.
 
-Measured on a quiet 2-core CPU (December 2026, ``--repeats 5``): jaxctl 0.39 s, scipy 32.7 s
-extrapolated, 84x (goal 20x). The vmapped LM before :func:`jaxctl.pose.levenberg_marquardt_batch`
-took 0.9-1.3 s (15-30x): one slow frame kept the whole batch iterating to ``max_iter``.
+Measured on a 2-core CPU (December 2026, ``--repeats 5``): with Gauss-Newton limbs, quiet machine,
+jaxctl 0.39 s, scipy 32.7 s extrapolated, 84x (goal 20x), cost +0.30 % over scipy's (23 of the 400
+sampled limbs stopped at ``max_iter`` while still descending); with the default exact-Hessian limb
+steps (``fit_limbs(hessian_after=8)``), load average ~4 at the start: 0.54 s against 45.3 s, 84x, cost
++0.005 % (399 of 400 limbs within 1e-6 px^2 of scipy or lower, 2 lower; one converged to another local
+minimum, 0.18 px^2 higher). The vmapped LM before :func:`jaxctl.pose.levenberg_marquardt_batch` took
+0.9-1.3 s (15-30x): one slow frame kept the whole batch iterating to ``max_iter``.
 
     python benchmarks/pose.py [--frames 1000] [--baseline-sample 100] [--repeats 3] [--json]
 """
@@ -131,6 +135,7 @@ def main(argv=None) -> int:
         "speedup": t_scipy / t_jax,
         "jax_cost_sample": jax_cost,
         "scipy_cost_sample": scipy_cost,
+        "cost_relative_to_scipy": (jax_cost - scipy_cost) / scipy_cost,
         "body_converged": float(np.mean(np.asarray(body.status) == 0)),
         "limbs_converged_or_stalled": float(np.mean(np.isin(np.asarray(limbs.status), (0, 3)))),
     }
@@ -148,7 +153,9 @@ def main(argv=None) -> int:
             f"Puppet-II fits of {args.frames} frames (body + 4 limbs), {result['device']}",
         )
     )
-    print(f"speedup {result['speedup']:.1f}x (goal 20x)")
+    rel = (jax_cost - scipy_cost) / scipy_cost
+    print(f"speedup {result['speedup']:.1f}x (goal 20x); cost {jax_cost:.3f} vs scipy {scipy_cost:.3f} px^2 "
+          f"({100 * rel:+.3f} %, goal: equal or lower)")  # fmt: skip
     return 0
 
 

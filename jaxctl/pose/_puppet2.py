@@ -248,21 +248,30 @@ def _limb_init(cam, l1, l2, bend, root, obs_l, obs_r):
     return R0, psi0
 
 
-@functools.partial(jax.jit, static_argnames="max_iter")
-def _fit_limbs_batch(cam, l1, l2, bend, roots, obs_l, obs_r, max_iter):
+@functools.partial(jax.jit, static_argnames=("max_iter", "hessian_after"))
+def _fit_limbs_batch(cam, l1, l2, bend, roots, obs_l, obs_r, max_iter, hessian_after):
     """Limb fits of ``N`` frames: ``l1, l2, bend (4,)``, ``roots (N, 4, 3)``, ``obs (N, 4, 2, 2)``."""
     N = roots.shape[0]
     per_limb = tuple(jnp.tile(a, N) for a in (l1, l2, bend))
     args = per_limb + tuple(a.reshape((4 * N,) + a.shape[2:]) for a in (roots, obs_l, obs_r))
     x0 = jax.vmap(_limb_init, (None, 0, 0, 0, 0, 0, 0))(cam, *args)
-    res = levenberg_marquardt_batch(_limb_residual, _retract_limb, x0, 5, args, cam, max_iter)
+    res = levenberg_marquardt_batch(
+        _limb_residual, _retract_limb, x0, 5, args, cam, max_iter, hessian_after=hessian_after
+    )
     pts, r, R = jax.vmap(_limb_points)(*res.x, *args[:4])
     out = (R, r, pts, res.cost, res.iterations, res.status)
     return tuple(a.reshape((N, 4) + a.shape[1:]) for a in out)
 
 
 def fit_limbs(
-    cam: StereoCamera, uv_left, uv_right, roots, p: Puppet | None = None, *, max_iter: int = 100
+    cam: StereoCamera,
+    uv_left,
+    uv_right,
+    roots,
+    p: Puppet | None = None,
+    *,
+    max_iter: int = 100,
+    hessian_after: int | None = 8,
 ) -> LimbFit:
     """Eqs 31-33: fit the four limbs, attached at ``roots``, in every frame (batched LM).
 
@@ -273,6 +282,11 @@ def fit_limbs(
             :func:`fit_body`).
         p: puppet lengths.
         max_iter: LM iterations per limb.
+        hessian_after: from this LM iteration on, try exact-Hessian (damped Newton) steps
+            (:func:`~jaxctl.pose._lm.levenberg_marquardt`); ``None``: Gauss-Newton throughout. The
+            residuals stay large at a limb's minimum along its weak depth direction, where
+            Gauss-Newton crawls: on 4,000 noisy limbs (``benchmarks/pose.py``) 357 of them stopped
+            at 100 iterations while still descending; from iteration 8 all converge (mean 10.3).
 
     Returns:
         :class:`LimbFit` with leading shape ``...``.
@@ -289,7 +303,8 @@ def fit_limbs(
     idx = np.array([LIMBS[k][1:] for k in LIMB_NAMES])  # (4, 2)
     ol = uv_left[..., idx, :].reshape(-1, 4, 2, 2)
     orr = uv_right[..., idx, :].reshape(-1, 4, 2, 2)
-    out = _fit_limbs_batch(cam, l1, l2, jnp.asarray(BEND, dt), roots.reshape(-1, 4, 3), ol, orr, max_iter)
+    bend = jnp.asarray(BEND, dt)
+    out = _fit_limbs_batch(cam, l1, l2, bend, roots.reshape(-1, 4, 3), ol, orr, max_iter, hessian_after)
     return LimbFit(*(a.reshape(lead + a.shape[1:]) for a in out))
 
 

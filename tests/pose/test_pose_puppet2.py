@@ -139,3 +139,20 @@ def test_float32_fits_converge_and_match_float64():
     err32 = np.linalg.norm(p32 - w.joints, axis=-1).mean()
     err64 = np.linalg.norm(np.asarray(r64.points) - w.joints, axis=-1).mean()
     assert abs(err32 - err64) < 1e-3
+
+
+def test_limbs_exact_hessian_default_converges_where_gauss_newton_crawls():
+    """``fit_limbs``' default (exact-Hessian steps from iteration 8) converges every noisy limb and
+    ends no higher than Gauss-Newton, which stops some at ``max_iter`` while they still descend."""
+    from jaxctl.pose import fit_limbs
+    from jaxctl.pose._puppet2 import ROOT_ROWS
+
+    w = walker(120, noise_px=1.0, gaps=0, swaps=0, duplications=0, seed=0)
+    body = fit_body(CAM, w.uv_left, w.uv_right)
+    roots = body.points[:, ROOT_ROWS]
+    new = fit_limbs(CAM, w.uv_left, w.uv_right, roots)
+    gn = fit_limbs(CAM, w.uv_left, w.uv_right, roots, hessian_after=None)
+    assert np.all(np.asarray(new.status) == FitStatus.CONVERGED)
+    assert np.any(np.asarray(gn.status) == FitStatus.MAX_ITER)
+    assert float(jnp.sum(new.cost)) < float(jnp.sum(gn.cost))
+    assert float(jnp.max(new.cost - gn.cost)) <= 1e-6 * float(jnp.max(gn.cost))
