@@ -179,10 +179,16 @@ def bench_a(repeats, baselines=DEFAULT_BASELINES, n_qp=1024):
     rows = []
     tight = QPSettings(eps_abs=1e-7, eps_rel=1e-7)
     early = tight._replace(early_polish=True)
+    fast = early._replace(rho=0.003, float32_iterations=200)  # float32 ADMM, float64 tests
     variants = {
         "jaxctl f64 eps 1e-7 early polish": (early, "f8"),
         "jaxctl f64 eps 1e-7 early polish rho 0.003": (early._replace(rho=0.003), "f8"),
         "jaxctl f64 eps 1e-7 early polish rho_estimate": (early._replace(rho_estimate=True), "f8"),
+        "jaxctl f64 eps 1e-7 early polish rho 0.003 f32 its": (fast, "f8"),
+        "jaxctl f64 eps 1e-7 early polish rho 0.003 f32 its refine 1": (
+            fast._replace(polish_refine_iter=1, polish_delta=1e-8), "f8"),
+        "jaxctl f64 eps 1e-7 early polish rho_estimate f32 its": (
+            early._replace(rho_estimate=True, float32_iterations=200), "f8"),
         "jaxctl f64 eps 1e-6": (tight._replace(eps_abs=1e-6, eps_rel=1e-6), "f8"),
         "jaxctl f64 eps 1e-6 cholesky": (
             tight._replace(eps_abs=1e-6, eps_rel=1e-6, kkt_solver="cholesky"), "f8"),
@@ -304,14 +310,15 @@ def main(argv=None):
         print(json.dumps({"rows": rows, "device": str(jax.devices()[0]), "cores": describe(CORES)}))
         return
     print(f"jaxctl QP benchmark, {describe(CORES)}")
+    w = max(44, *(len(r["solver"]) for r in rows))
     hdr = (
-        f"{'set':3s} {'solver':44s} {'us/QP':>10s} {'iter':>8s} {'max it':>7s} {'success':>8s} "
+        f"{'set':3s} {'solver':{w}s} {'us/QP':>10s} {'iter':>8s} {'max it':>7s} {'success':>8s} "
         f"{'max dev':>9s} {'ratio':>6s}"
     )
     print(hdr)
     print("-" * len(hdr))
     for r in rows:
-        print(f"{r['workload']:3s} {r['solver']:44s} {r['us_per_qp']:10.1f} {r['mean_iter']:8.1f} "
+        print(f"{r['workload']:3s} {r['solver']:{w}s} {r['us_per_qp']:10.1f} {r['mean_iter']:8.1f} "
               f"{r.get('max_iter', ''):>7} {r['success']:8.3f} {r['max_dev']:9.1e} "
               f"{r.get('ratio', float('nan')):6.1f}")  # fmt: skip
 

@@ -18,10 +18,15 @@ of all. The loop therefore runs in phases of shrinking static sizes ``B, B/4, B/
 ``COMPACT_MIN / 4``): a phase ends when at most the next size of members still runs, and the next
 phase gathers those members (and their data) into the smaller arrays, so that the cost of the
 tail is that of the members that are still running.
+
+Precision: with ``settings.float32_iterations``, each phase first runs its blocks with float32
+ADMM iterations (and a float32 early-polish factorisation) until that many iterations have run in
+all, then in the data's precision. The state between blocks and every test stay float64.
 """
 
 from __future__ import annotations
 
+from functools import partial
 from typing import NamedTuple
 
 import jax
@@ -192,25 +197,30 @@ def admm_solve(P, q, A, l, u, x0, z0, y0, rho0, settings: QPSettings) -> RawSolu
     )  # fmt: skip
     data = _Data(qs, ls, us, inf_l, inf_u)
 
-    def body(d: _Data, st: _State) -> _State:
+    def body(d: _Data, st: _State, low: bool) -> _State:
         running = st.status == RUNNING
         rho_vec = _rho_vector(st.rho, free, eq)
-        irho_vec = 1.0 / rho_vec
-        factor = st.factor
+        # the iterations run in float32 (`low`) or the data's precision; checks in the latter
+        it_dtype = jnp.float32 if low else dtype
+        rv, irv = rho_vec.astype(it_dtype), (1.0 / rho_vec).astype(it_dtype)
+        factor, As_i = st.factor.astype(it_dtype), As.astype(it_dtype)
+        q_i, l_i, u_i = d.q.astype(it_dtype), d.l.astype(it_dtype), d.u.astype(it_dtype)
 
         def admm_iter(x, z, y):
-            rhs = s.sigma * x - d.q + (rho_vec * z - y) @ As
+            rhs = s.sigma * x - q_i + (rv * z - y) @ As_i
             xt = _solve(factor, rhs, kind)
-            zt = xt @ As.T
+            zt = xt @ As_i.T
             xn = alpha * xt + (1.0 - alpha) * x
             zr = alpha * zt + (1.0 - alpha) * z
-            zn = jnp.clip(zr + y * irho_vec, d.l, d.u)
-            return xn, zn, y + rho_vec * (zr - zn)
+            zn = jnp.clip(zr + y * irv, l_i, u_i)
+            return xn, zn, y + rv * (zr - zn)
 
-        x, z, y = lax.fori_loop(0, s.check_interval - 1, lambda _, c: admm_iter(*c), (st.x, st.z, st.y))
+        start = tuple(v.astype(it_dtype) for v in (st.x, st.z, st.y))
+        x, z, y = lax.fori_loop(0, s.check_interval - 1, lambda _, c: admm_iter(*c), start)
         xp_, yp_ = x, y
         x, z, y = admm_iter(x, z, y)  # the last step of the block also gives the deltas
-        dx, dy = x - xp_, y - yp_
+        dx, dy = (x - xp_).astype(dtype), (y - yp_).astype(dtype)
+        x, z, y = x.astype(dtype), z.astype(dtype), y.astype(dtype)
         k = st.k + s.check_interval
         res = chk.residuals(Ps, d.q, As, d.l, d.u, x, z, y, sc)
         finite = (
@@ -221,17 +231,17 @@ def admm_solve(P, q, A, l, u, x0, z0, y0, rho0, settings: QPSettings) -> RawSolu
         )  # fmt: skip
         solved = chk.converged(res, s.eps_abs, s.eps_rel, s.check_dualgap)
         solved10 = chk.converged(res, 10.0 * s.eps_abs, 10.0 * s.eps_rel, s.check_dualgap)
+        eps_it = float(jnp.finfo(it_dtype).eps)  # the deltas' rounding level
         pinf, pinf10 = chk.primal_infeasible(
-            As, d.l, d.u, y, dy, sc, (s.eps_prim_inf, 10.0 * s.eps_prim_inf), d.inf_l, d.inf_u
+            As, d.l, d.u, y, dy, sc, (s.eps_prim_inf, 10.0 * s.eps_prim_inf), d.inf_l, d.inf_u, eps_it
         )
         dinf, dinf10 = chk.dual_infeasible(
-            Ps, d.q, As, x, dx, sc, (s.eps_dual_inf, 10.0 * s.eps_dual_inf), d.inf_l, d.inf_u
+            Ps, d.q, As, x, dx, sc, (s.eps_dual_inf, 10.0 * s.eps_dual_inf), d.inf_l, d.inf_u, eps_it
         )
         prim, dual, gap = res.prim, res.dual, res.gap
         if early:
-            xq, zq, yq, ok = polish_shared(
-                Ps, d.q, As, d.l, d.u, z, y, spol, s.polish_delta, s.polish_refine_iter, kmax
-            )
+            pol = (s.polish_delta, s.polish_refine_iter, kmax, it_dtype)
+            xq, zq, yq, ok = polish_shared(Ps, d.q, As, d.l, d.u, z, y, spol, *pol)
             rq = chk.residuals(Ps, d.q, As, d.l, d.u, xq, zq, yq, sc)
             take = ok & ~solved & chk.converged(rq, s.eps_abs, s.eps_rel, s.check_dualgap)
             t2 = take[:, None]
@@ -284,6 +294,7 @@ def admm_solve(P, q, A, l, u, x0, z0, y0, rho0, settings: QPSettings) -> RawSolu
         return nxt._replace(rho=rho_k, factor=factor_k)
 
     sizes = phase_sizes(n_b)
+    low_iters = s.float32_iterations if dtype == jnp.float64 else 0
     st = state
     for j, size in enumerate(sizes):
         nxt_size = sizes[j + 1] if j + 1 < len(sizes) else 0
@@ -294,10 +305,13 @@ def admm_solve(P, q, A, l, u, x0, z0, y0, rho0, settings: QPSettings) -> RawSolu
             sub = st._replace(**{f: getattr(st, f)[idx] for f in _BATCHED})
             d = _Data(*(v[idx] for v in data))
 
-        def cond(c, nxt_size=nxt_size):
-            return jnp.sum(c.status == RUNNING) > nxt_size
+        def cond(c, nxt_size=nxt_size, cap=None):
+            more = jnp.sum(c.status == RUNNING) > nxt_size
+            return more if cap is None else more & (c.k < cap)
 
-        sub = lax.while_loop(cond, lambda c, d=d: body(d, c), sub)
+        if low_iters:  # float32 iterations first, up to `low_iters` iterations in all
+            sub = lax.while_loop(partial(cond, cap=low_iters), lambda c, d=d: body(d, c, True), sub)
+        sub = lax.while_loop(cond, lambda c, d=d: body(d, c, False), sub)
         if idx is None:
             st = sub
         else:

@@ -86,16 +86,21 @@ def converged(res: Residuals, eps_abs: float, eps_rel: float, check_gap: bool) -
     return ok
 
 
-def primal_infeasible(A, l, u, y, dy, scaling: Scaling, eps, inf_l, inf_u):
+def _unit_roundoff(v, rounding):
+    return float(jnp.finfo(v.dtype).eps) if rounding is None else rounding
+
+
+def primal_infeasible(A, l, u, y, dy, scaling: Scaling, eps, inf_l, inf_u, rounding=None):
     """Primal infeasibility certificate test on the last dual step ``dy`` (B, m) -> (B,) bool.
 
     ``dy`` certifies infeasibility when ``A' dy = 0`` and ``u' dy+ + l' dy- < 0`` (rel. to
     ``||E dy||``). Components pushing into an infinite bound are projected out first. A step at
-    the rounding level of ``y`` (a converged iterate) certifies nothing. ``eps`` may be a tuple of
+    the rounding level of ``y`` (a converged iterate) certifies nothing; ``rounding`` is the unit
+    roundoff of the iterations (default: that of ``dy``'s dtype). ``eps`` may be a tuple of
     tolerances: the measures are computed once and a tuple of results is returned.
     """
     norm = _amax(scaling.E * dy)
-    noise = 100.0 * jnp.finfo(dy.dtype).eps * _amax(scaling.E * y)
+    noise = 100.0 * _unit_roundoff(dy, rounding) * _amax(scaling.E * y)
     dy = jnp.where(inf_u, jnp.minimum(dy, 0.0), dy)
     dy = jnp.where(inf_l, jnp.maximum(dy, 0.0), dy)
     supp = _support(dy, l, u)
@@ -108,15 +113,15 @@ def primal_infeasible(A, l, u, y, dy, scaling: Scaling, eps, inf_l, inf_u):
     return tuple(test(e) for e in eps) if isinstance(eps, tuple) else test(eps)
 
 
-def dual_infeasible(P, q, A, x, dx, scaling: Scaling, eps, inf_l, inf_u):
+def dual_infeasible(P, q, A, x, dx, scaling: Scaling, eps, inf_l, inf_u, rounding=None):
     """Dual infeasibility certificate test on the last primal step ``dx`` (B, n) -> (B,) bool.
 
     ``dx`` certifies unboundedness when ``P dx = 0``, ``q' dx < 0`` and ``A dx`` lies in the
-    recession cone of ``[l, u]`` (relative to ``||D dx||``). ``eps`` may be a tuple, as in
+    recession cone of ``[l, u]`` (relative to ``||D dx||``). ``eps`` and ``rounding`` as in
     :func:`primal_infeasible`.
     """
     norm = _amax(scaling.D * dx)
-    noise = 100.0 * jnp.finfo(dx.dtype).eps * _amax(scaling.D * x)
+    noise = 100.0 * _unit_roundoff(dx, rounding) * _amax(scaling.D * x)
     cinv = 1.0 / scaling.c
     qdx = cinv * jnp.sum(q * dx, axis=-1)
     pdx = cinv * _amax((dx @ P) / scaling.D)

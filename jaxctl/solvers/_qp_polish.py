@@ -132,25 +132,30 @@ def shared_polish_setup(P, A, delta) -> SharedPolish:
     return SharedPolish(H, AH, 0.5 * (G + G.T))  # exactly symmetric: its blocks skip symmetrising
 
 
-def polish_shared(P, q, A, l, u, z, y, sp: SharedPolish, delta, refine, kmax):
+def polish_shared(P, q, A, l, u, z, y, sp: SharedPolish, delta, refine, kmax, factor_dtype=None):
     """Polish a batch with shared ``P`` (n, n), ``A`` (m, n) by a Schur complement in ``y``.
 
     The regularised KKT system of the module docstring, restricted to the (at most ``kmax``)
     active rows, is solved as ``(A_a H A_a' + delta I) y_a = A_a H r_x - r_y``,
     ``x = H (r_x - A_a' y_a)`` with the shared ``H = (P + delta I)^-1``: one ``kmax x kmax``
     Cholesky factorisation per member instead of an ``(n + m)`` LU. Iterative refinement against
-    ``delta = 0`` follows; the duals are projected on the signs of their active bounds.
+    ``delta = 0`` follows, with residuals in the data's precision; the duals are projected on the
+    signs of their active bounds.
 
     Args:
         P, A: scaled shared matrices; q ``(B, n)``; l, u, z, y ``(B, m)`` scaled.
         sp: :func:`shared_polish_setup` of ``P``, ``A``.
         delta: regularisation; refine: refinement steps; kmax: static row budget.
+        factor_dtype: precision of the Schur factorisation and its solves (default: the data's);
+            float32 halves their cost, and the refinement restores the accuracy (each step gains
+            about ``cond(S) * 6e-8``).
 
     Returns:
         ``(x, z, y, ok)``: polished iterates ``(B, n)``, ``(B, m)``, ``(B, m)`` and ``(B,)``
         whether the member had at most ``kmax`` active rows and a finite result.
     """
     dtype = P.dtype
+    fdt = dtype if factor_dtype is None else factor_dtype
     lower, upper = active_set(z, y, l, u)
     act = lower | upper
     count = jnp.sum(act, axis=-1)
@@ -164,12 +169,12 @@ def polish_shared(P, q, A, l, u, z, y, sp: SharedPolish, delta, refine, kmax):
         .set(jnp.broadcast_to(jnp.arange(m, dtype=jnp.int32), (n_b, m)), mode="drop")
     )
     pm = jnp.arange(kmax) < count[:, None]
-    pf = pm.astype(dtype)
+    pf = pm.astype(fdt)
     bound = jnp.where(upper, u, jnp.where(lower, l, 0.0))
     b_k = jnp.where(pm, jnp.take_along_axis(bound, idx, axis=-1), 0.0)
     # one gather of the kmax x kmax blocks (indices are in range by construction): a row gather
     # followed by a column gather first writes a (B, kmax, m) array, the largest cost of a polish
-    G_k = sp.G.reshape(-1).at[idx[:, :, None] * m + idx[:, None, :]].get(mode="promise_in_bounds")
+    G_k = sp.G.astype(fdt).reshape(-1).at[idx[:, :, None] * m + idx[:, None, :]].get(mode="promise_in_bounds")
     S = G_k * (pf[:, :, None] * pf[:, None, :]) + jax.vmap(jnp.diag)(delta * pf + (1.0 - pf))
     Lc = jax.lax.linalg.cholesky(S, symmetrize_input=False)  # S is symmetric: skip (S + S^T) / 2
 
@@ -178,7 +183,8 @@ def polish_shared(P, q, A, l, u, z, y, sp: SharedPolish, delta, refine, kmax):
 
     def solve(r_x, r_y):
         rhs = jnp.take_along_axis(r_x @ sp.AH.T, idx, axis=-1) - r_y
-        w = jax.scipy.linalg.cho_solve((Lc, True), jnp.where(pm, rhs, 0.0)[..., None])[..., 0]
+        rhs = jnp.where(pm, rhs, 0.0).astype(fdt)[..., None]
+        w = jax.scipy.linalg.cho_solve((Lc, True), rhs)[..., 0].astype(dtype)
         w = jnp.where(pm, w, 0.0)
         return r_x @ sp.H - spread(w) @ sp.AH, w
 

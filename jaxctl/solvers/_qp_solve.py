@@ -40,10 +40,10 @@ def validate_settings(s: QPSettings) -> None:
         )
     if not s.adaptive_rho_tolerance >= 1.0:
         raise ValueError("settings.adaptive_rho_tolerance must be >= 1")
-    if not (isinstance(s.scaling, (int, np.integer)) and s.scaling >= 0):
-        raise ValueError(f"settings.scaling must be an integer >= 0, got {s.scaling!r}")
-    if not (isinstance(s.polish_refine_iter, (int, np.integer)) and s.polish_refine_iter >= 0):
-        raise ValueError("settings.polish_refine_iter must be an integer >= 0")
+    for name in ("scaling", "polish_refine_iter", "float32_iterations"):
+        v = getattr(s, name)
+        if not (isinstance(v, (int, np.integer)) and v >= 0):
+            raise ValueError(f"settings.{name} must be an integer >= 0, got {v!r}")
     if s.kkt_solver not in _KKT_SOLVERS:
         raise ValueError(f"settings.kkt_solver must be one of {_KKT_SOLVERS}, got {s.kkt_solver!r}")
 

@@ -139,6 +139,16 @@ class QPSettings(NamedTuple):
         shared_batch: under ``jax.vmap`` with unbatched ``P`` and ``A``, solve the batch with one
             scaling, one factorisation and a batch-shared rho (matrix-matrix iterations). If
             False, every member runs its own solver (own rho and factorisation).
+        float32_iterations: with float64 data, run up to this many ADMM iterations in float32
+            before float64 takes over (0: none; ignored for float32 data). Termination and
+            infeasibility tests, polishing residuals and the returned solution stay float64, so
+            a status means what it means without this option; during these iterations the early
+            polish factorises in float32 and refines in float64. ADMM alone stalls near float32's
+            relative accuracy (~1e-7), so this pays where the early polish or loose tolerances
+            finish most problems. Set (a) of ``benchmarks/qp.py`` (eps 1e-7, early polish,
+            rho 0.003, 200 float32 iterations, one core): the same iterations and 2.1e-11
+            accuracy, 13-20 % less time per QP (two runs); with ``polish_refine_iter=1``,
+            ``polish_delta=1e-8`` as well, 25-32 % less at 1.4e-9.
     """
 
     rho: float = 0.1
@@ -162,6 +172,7 @@ class QPSettings(NamedTuple):
     kkt_solver: str = "auto"
     early_polish: bool = False
     shared_batch: bool = True
+    float32_iterations: int = 0
 
 
 class QPSolution(NamedTuple):

@@ -59,6 +59,18 @@ def test_random_qps_match_clarabel(seed, degenerate):
         np.testing.assert_allclose(x, x_ref, atol=1e-5)
 
 
+@pytest.mark.parametrize("seed", [5, 6, 7])
+def test_float32_iterations_single_problem(seed):
+    # 100 float32 iterations, then float64 to eps 1e-9: Clarabel's objective, float64 residuals
+    prob = random_qp(seed, n=8, m=14)
+    _, _, status_ref, obj_ref = clarabel_solve(*prob)
+    assert status_ref == "Solved"
+    sol = solve_qp(prob, TIGHT._replace(float32_iterations=100))
+    assert int(sol.status) == QPStatus.SOLVED and int(sol.iterations) > 100
+    assert abs(float(sol.objective) - obj_ref) <= 1e-7 * max(1.0, abs(obj_ref))
+    np.testing.assert_allclose(sol.x, solve_qp(prob, TIGHT).x, atol=1e-6)
+
+
 def test_unconstrained_and_equality_only():
     rng = np.random.default_rng(1)
     M = rng.standard_normal((4, 4))
@@ -76,24 +88,26 @@ def test_unconstrained_and_equality_only():
     np.testing.assert_allclose(sol.y, ref[4:], atol=1e-6)
 
 
-def test_primal_infeasible():
-    # x >= 1 and x <= 0 (two rows), plus x2 free
+@pytest.mark.parametrize("f32_its", [0, 4000])
+def test_primal_infeasible(f32_its):
+    # x >= 1 and x <= 0 (two rows), plus x2 free (also certified from float32 iterations)
     A = np.array([[1.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
     prob = QPProblem(np.eye(2), np.zeros(2), A, np.array([1.0, -np.inf, -1.0]),
                      np.array([np.inf, 0.0, 1.0]))  # fmt: skip
-    sol = solve_qp(prob)
+    sol = solve_qp(prob, QPSettings(float32_iterations=f32_its))
     assert int(sol.status) == QPStatus.PRIMAL_INFEASIBLE
     y = np.asarray(sol.y)
     assert np.all(np.isfinite(y)) and np.abs(A.T @ y).max() < 1e-3
     assert float(sol.objective) == np.inf
 
 
-def test_dual_infeasible():
-    # min -x1 with x1 >= 0 only: unbounded
+@pytest.mark.parametrize("f32_its", [0, 4000])
+def test_dual_infeasible(f32_its):
+    # min -x1 with x1 >= 0 only: unbounded (also certified from float32 iterations)
     P = np.diag([0.0, 1.0])
     A = np.array([[1.0, 0.0], [0.0, 1.0]])
     prob = QPProblem(P, np.array([-1.0, 0.0]), A, np.array([0.0, -1.0]), np.array([np.inf, 1.0]))
-    sol = solve_qp(prob)
+    sol = solve_qp(prob, QPSettings(float32_iterations=f32_its))
     assert int(sol.status) == QPStatus.DUAL_INFEASIBLE
     x = np.asarray(sol.x)
     assert x[0] > 0.99 and abs(x[1]) < 1e-3 and float(sol.objective) == -np.inf
@@ -219,7 +233,7 @@ def test_bad_inputs_raise(change, match):
 @pytest.mark.parametrize(
     "bad",
     [dict(alpha=2.0), dict(rho=0.0), dict(max_iter=0), dict(adaptive_rho_interval=30),
-     dict(kkt_solver="lu"), dict(scaling=-1)],
+     dict(kkt_solver="lu"), dict(scaling=-1), dict(float32_iterations=-1)],
 )  # fmt: skip
 def test_bad_settings_raise(bad):
     with pytest.raises(ValueError, match="settings"):

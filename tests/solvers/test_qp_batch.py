@@ -83,3 +83,42 @@ def test_early_polish_single_problem(seed):
     assert int(early.status) == QPStatus.SOLVED
     assert int(early.iterations) <= int(plain.iterations)
     np.testing.assert_allclose(early.x, x_ref if refined else plain.x, atol=1e-6)
+
+
+def test_float32_iterations_keep_float64_accuracy():
+    # float32 ADMM iterations find the active set; the float64 tests and polish decide the rest
+    (P, A, q, l, u), x_ref = _tank()
+    s = QPSettings(eps_abs=1e-7, eps_rel=1e-7, early_polish=True, rho=0.003)
+    plain = _vsolve(s, P, A, q, l, u)
+    mixed = _vsolve(s._replace(float32_iterations=200), P, A, q, l, u)
+    assert mixed.x.dtype == np.float64
+    assert np.all(np.asarray(mixed.status) == QPStatus.SOLVED)
+    assert np.abs(np.asarray(mixed.x) - x_ref).max() <= 1e-8
+    assert np.abs(np.asarray(mixed.x) - np.asarray(plain.x)).max() <= 1e-8
+    assert np.mean(mixed.iterations) <= np.mean(plain.iterations) + 5.0
+    assert np.all(np.asarray(mixed.primal_residual) <= 1e-7 * (1.0 + np.abs(np.asarray(mixed.z)).max()))
+
+
+def test_float32_iterations_hand_over_to_float64():
+    # without polishing, float32 iterates cannot meet eps 1e-9: float64 takes over after 50
+    (P, A, q, l, u), x_ref = _tank()
+    k = 8
+    s = QPSettings(eps_abs=1e-9, eps_rel=0.0, max_iter=20000, rho=0.003)
+    plain = _vsolve(s, P, A, q[:k], l[:k], u[:k])
+    mixed = _vsolve(s._replace(float32_iterations=50), P, A, q[:k], l[:k], u[:k])
+    assert np.all(np.asarray(mixed.status) == QPStatus.SOLVED)
+    assert np.all(np.asarray(mixed.iterations) > 50)
+    assert np.all(np.asarray(mixed.dual_residual) <= 1e-9)
+    np.testing.assert_allclose(mixed.x, plain.x, atol=1e-7)
+    np.testing.assert_allclose(mixed.x, x_ref[:k], atol=1e-6)
+
+
+def test_float32_iterations_ignored_for_float32_data():
+    (P, A, q, l, u), _ = _tank()
+    k = 4
+    data = [np.asarray(v, np.float32) for v in (P, A, q[:k], l[:k], u[:k])]
+    s = QPSettings(eps_abs=1e-4, eps_rel=1e-4)
+    a = _vsolve(s, *data)
+    b = _vsolve(s._replace(float32_iterations=100), *data)
+    np.testing.assert_array_equal(a.x, b.x)
+    np.testing.assert_array_equal(a.iterations, b.iterations)
