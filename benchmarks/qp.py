@@ -209,6 +209,9 @@ def bench_a(repeats, baselines=DEFAULT_BASELINES, n_qp=1024):
         "OSQP loop warm eps 1e-5": dict(eps_abs=1e-5, eps_rel=1e-5),
         "OSQP loop warm eps 1e-7": dict(eps_abs=1e-7, eps_rel=1e-7),
         "OSQP loop warm eps 1e-3 polish": dict(polish=True),
+        # OSQP given jaxctl's hand-set rho: its adaptation finds a similar rho by itself
+        "OSQP loop warm eps 1e-5 rho 0.003": dict(eps_abs=1e-5, eps_rel=1e-5, rho=0.003),
+        "OSQP loop warm eps 1e-5 rho 0.003 polish": dict(eps_abs=1e-5, eps_rel=1e-5, rho=0.003, polish=True),
     }.items():
         t, (xs, its, ok) = _osqp_loop(problems, repeats, **kw)
         dev = float(np.abs(np.stack(xs) - x_ref).max())

@@ -197,6 +197,8 @@ def admm_solve(P, q, A, l, u, x0, z0, y0, rho0, settings: QPSettings) -> RawSolu
     )  # fmt: skip
     data = _Data(qs, ls, us, inf_l, inf_u)
 
+    low_iters = s.float32_iterations if dtype == jnp.float64 else 0
+
     def body(d: _Data, st: _State, low: bool) -> _State:
         running = st.status == RUNNING
         rho_vec = _rho_vector(st.rho, free, eq)
@@ -231,7 +233,9 @@ def admm_solve(P, q, A, l, u, x0, z0, y0, rho0, settings: QPSettings) -> RawSolu
         )  # fmt: skip
         solved = chk.converged(res, s.eps_abs, s.eps_rel, s.check_dualgap)
         solved10 = chk.converged(res, 10.0 * s.eps_abs, 10.0 * s.eps_rel, s.check_dualgap)
-        eps_it = float(jnp.finfo(it_dtype).eps)  # the deltas' rounding level
+        # rounding level of the iterates: float32's once they have been float32 (it persists in
+        # the float64 continuation until convergence; a transient step must not certify)
+        eps_it = float(jnp.finfo(jnp.float32 if low_iters else dtype).eps)
         pinf, pinf10 = chk.primal_infeasible(
             As, d.l, d.u, y, dy, sc, (s.eps_prim_inf, 10.0 * s.eps_prim_inf), d.inf_l, d.inf_u, eps_it
         )
@@ -279,11 +283,14 @@ def admm_solve(P, q, A, l, u, x0, z0, y0, rho0, settings: QPSettings) -> RawSolu
         )  # fmt: skip
         if not s.adaptive_rho:
             return nxt
-        still = status == RUNNING
-        rho_new = chk.aggregate_rho(st.rho, res.rho_estimate_ratio, still & keep)
+        voters = (status == RUNNING) & keep
+        if low:  # residuals at float32's rounding level carry no rho information
+            floor = 100.0 * eps_it
+            voters = voters & (res.prim > floor * res.prim_scale) & (res.dual > floor * res.dual_scale)
+        rho_new = chk.aggregate_rho(st.rho, res.rho_estimate_ratio, voters)
         change = (rho_new > st.rho * s.adaptive_rho_tolerance) | (rho_new < st.rho / s.adaptive_rho_tolerance)
         blk = k // s.check_interval
-        due = (blk % rho_every == 0) & jnp.any(still) & change
+        due = (blk % rho_every == 0) & jnp.any(voters) & change
 
         def refactor(_):
             f = _factor(Ps, As, _rho_vector(rho_new, free, eq), s.sigma, kind)
@@ -294,7 +301,6 @@ def admm_solve(P, q, A, l, u, x0, z0, y0, rho0, settings: QPSettings) -> RawSolu
         return nxt._replace(rho=rho_k, factor=factor_k)
 
     sizes = phase_sizes(n_b)
-    low_iters = s.float32_iterations if dtype == jnp.float64 else 0
     st = state
     for j, size in enumerate(sizes):
         nxt_size = sizes[j + 1] if j + 1 < len(sizes) else 0

@@ -143,12 +143,14 @@ class QPSettings(NamedTuple):
             before float64 takes over (0: none; ignored for float32 data). Termination and
             infeasibility tests, polishing residuals and the returned solution stay float64, so
             a status means what it means without this option; during these iterations the early
-            polish factorises in float32 and refines in float64. ADMM alone stalls near float32's
+            polish factorises in float32 and refines in float64, and rho adapts only to members
+            whose residuals are above float32's rounding level. ADMM alone stalls near float32's
             relative accuracy (~1e-7), so this pays where the early polish or loose tolerances
-            finish most problems. Set (a) of ``benchmarks/qp.py`` (eps 1e-7, early polish,
-            rho 0.003, 200 float32 iterations, one core): the same iterations and 2.1e-11
-            accuracy, 13-20 % less time per QP (two runs); with ``polish_refine_iter=1``,
-            ``polish_delta=1e-8`` as well, 25-32 % less at 1.4e-9.
+            finish most problems, and costs up to the budget in extra iterations where they do
+            not (the MPC peer set at eps 1e-9, no polish: mean 167 -> 310 iterations at 200).
+            Set (a) of ``benchmarks/qp.py`` (eps 1e-7, early polish, rho 0.003, 200, one core):
+            the same iterations and 2.1e-11 accuracy, 7-20 % less time per QP (three runs); with
+            ``polish_refine_iter=1``, ``polish_delta=1e-8`` as well, 25-37 % less at 1.4e-9.
     """
 
     rho: float = 0.1

@@ -1,8 +1,8 @@
 """The QP solver on the shared peer test sets (skipped when ../shared is absent).
 
 The 60 MPC problems run at eps_abs 1e-9, eps_rel 0 in two vmapped calls (one per problem shape,
-so two compilations). The 36 small Maros-Meszaros problems compile once per shape and are
-``slow`` (run with ``JAXCTL_SLOW=1``).
+so two compilations), in float64 and after 200 float32 iterations. The 36 small Maros-Meszaros
+problems compile once per shape and are ``slow`` (run with ``JAXCTL_SLOW=1``).
 """
 
 import os
@@ -18,7 +18,10 @@ from jaxctl.solvers import QPProblem, QPSettings, QPStatus, solve_qp
 slow = pytest.mark.skipif(not os.environ.get("JAXCTL_SLOW"), reason="slow: set JAXCTL_SLOW=1")
 
 
-def test_mpc_set_matches_clarabel():
+# float32_iterations: the float64 continuation must reach 1e-9 and no transient step after the
+# switch may certify infeasibility (LIPMWALK16 did, before the noise floor followed float32)
+@pytest.mark.parametrize("f32_its", [0, 200])
+def test_mpc_set_matches_clarabel(f32_its):
     if not MPC_DIR.is_dir():
         pytest.skip(f"{MPC_DIR} absent")
     groups = defaultdict(list)
@@ -26,7 +29,7 @@ def test_mpc_set_matches_clarabel():
         prob = load_mpc(f)
         groups[(prob[0].shape, prob[2].shape)].append((f.stem, prob))
     assert sum(len(g) for g in groups.values()) == 60
-    s = QPSettings(eps_abs=1e-9, eps_rel=0.0, max_iter=20000)
+    s = QPSettings(eps_abs=1e-9, eps_rel=0.0, max_iter=20000, float32_iterations=f32_its)
     solve = jax.jit(jax.vmap(lambda p: solve_qp(p, s)))
     for members in groups.values():
         stacked = QPProblem(*(np.stack(v) for v in zip(*(p for _, p in members), strict=True)))
@@ -60,3 +63,19 @@ def test_maros_meszaros_solves_at_least_as_many_as_osqp():
             if st_ref == "Solved":
                 assert abs(float(sol.objective) - obj_ref) <= 1e-4 * max(1.0, abs(obj_ref)), f
     assert n_jax >= n_osqp, (n_jax, n_osqp)
+
+
+def test_float32_rounding_does_not_steer_rho():
+    # WHLIPBAL2 stalls at float32's accuracy floor within 200 iterations; residuals there once
+    # sent rho 10x too low (1,475 iterations against 125). The float64 continuation now starts
+    # from about the rho of the float64 run and needs about the float32 budget more.
+    path = MPC_DIR / "WHLIPBAL2.npz"
+    if not path.is_file():
+        pytest.skip(f"{path} absent")
+    prob = QPProblem(*load_mpc(path))
+    s = QPSettings(eps_abs=1e-9, eps_rel=0.0, max_iter=20000)
+    plain = solve_qp(prob, s)
+    mixed = solve_qp(prob, s._replace(float32_iterations=200))
+    assert int(plain.status) == int(mixed.status) == QPStatus.SOLVED
+    assert int(mixed.iterations) <= int(plain.iterations) + 250  # the budget and one block
+    np.testing.assert_allclose(float(mixed.rho), float(plain.rho), rtol=0.5)
