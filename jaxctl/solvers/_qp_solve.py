@@ -155,8 +155,15 @@ def solve_qp(
     thread idle: seen on a 2-core machine with 512 four-tank QPs per device (``shard_map`` or one
     ``jit`` call per device). The smallest case found is a batched
     ``jax.lax.linalg.triangular_solve`` (or ``jnp.linalg.eigh``) of 512 matrices per device, and
-    ``JAX_CPU_ENABLE_ASYNC_DISPATCH=false`` cures that case but not the QP. One CPU device (the
-    default) is not affected.
+    ``JAX_CPU_ENABLE_ASYNC_DISPATCH=false`` cures that case but not the QP. Two Python threads
+    solving half a batch each on one device hung the same way. One CPU device used by one thread
+    (the default) is not affected.
+
+    Fast batches: for a ``vmap`` over many problems with shared ``P``, ``A`` at tight tolerances,
+    the fastest settings measured (``benchmarks/qp.py`` set (a), eps 1e-7, one core) combine
+    ``early_polish=True``, ``float32_iterations=200`` and a good fixed ``rho`` (or
+    ``rho_estimate=True``): 86-110 us per four-tank QP against 290 at the defaults with
+    ``early_polish``.
 
     Example:
         >>> import jax.numpy as jnp
