@@ -86,21 +86,17 @@ def converged(res: Residuals, eps_abs: float, eps_rel: float, check_gap: bool) -
     return ok
 
 
-def _unit_roundoff(v, rounding):
-    return float(jnp.finfo(v.dtype).eps) if rounding is None else rounding
-
-
-def primal_infeasible(A, l, u, y, dy, scaling: Scaling, eps, inf_l, inf_u, rounding=None):
+def primal_infeasible(A, l, u, y, dy, scaling: Scaling, eps, inf_l, inf_u, rounding):
     """Primal infeasibility certificate test on the last dual step ``dy`` (B, m) -> (B,) bool.
 
     ``dy`` certifies infeasibility when ``A' dy = 0`` and ``u' dy+ + l' dy- < 0`` (rel. to
     ``||E dy||``). Components pushing into an infinite bound are projected out first. A step at
     the rounding level of ``y`` (a converged iterate) certifies nothing; ``rounding`` is the unit
-    roundoff of the iterations (default: that of ``dy``'s dtype). ``eps`` may be a tuple of
+    roundoff of the iterations (float32's if they ran in float32). ``eps`` may be a tuple of
     tolerances: the measures are computed once and a tuple of results is returned.
     """
     norm = _amax(scaling.E * dy)
-    noise = 100.0 * _unit_roundoff(dy, rounding) * _amax(scaling.E * y)
+    noise = 100.0 * rounding * _amax(scaling.E * y)
     dy = jnp.where(inf_u, jnp.minimum(dy, 0.0), dy)
     dy = jnp.where(inf_l, jnp.maximum(dy, 0.0), dy)
     supp = _support(dy, l, u)
@@ -113,7 +109,7 @@ def primal_infeasible(A, l, u, y, dy, scaling: Scaling, eps, inf_l, inf_u, round
     return tuple(test(e) for e in eps) if isinstance(eps, tuple) else test(eps)
 
 
-def dual_infeasible(P, q, A, x, dx, scaling: Scaling, eps, inf_l, inf_u, rounding=None):
+def dual_infeasible(P, q, A, x, dx, scaling: Scaling, eps, inf_l, inf_u, rounding):
     """Dual infeasibility certificate test on the last primal step ``dx`` (B, n) -> (B,) bool.
 
     ``dx`` certifies unboundedness when ``P dx = 0``, ``q' dx < 0`` and ``A dx`` lies in the
@@ -121,7 +117,7 @@ def dual_infeasible(P, q, A, x, dx, scaling: Scaling, eps, inf_l, inf_u, roundin
     :func:`primal_infeasible`.
     """
     norm = _amax(scaling.D * dx)
-    noise = 100.0 * _unit_roundoff(dx, rounding) * _amax(scaling.D * x)
+    noise = 100.0 * rounding * _amax(scaling.D * x)
     cinv = 1.0 / scaling.c
     qdx = cinv * jnp.sum(q * dx, axis=-1)
     pdx = cinv * _amax((dx @ P) / scaling.D)
