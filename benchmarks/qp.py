@@ -20,11 +20,14 @@ accurate in x there (its gap test bounds the objective error, and P has eigenval
 which is what stalled the earlier "accuracy vs Clarabel" at ~4e-5. For (b), (c) x_ref is Clarabel.
 "ratio" is the time of the OSQP loop (eps 1e-5) divided by the row's time, in the same run.
 
-Usage: ``python benchmarks/qp.py [--json] [--sets abc] [--repeats 3] [--baselines LIST]``.
+Usage: ``python benchmarks/qp.py [--json] [--sets abc] [--repeats 3] [--baselines LIST] [--cores 1]
+[--keep-memory]``.
 ``--baselines`` picks the comparison rows of set (a) (comma list of osqp, clarabel, qpax, jaxopt, or
 ``all``); the default leaves out jaxopt, whose row alone takes ~14 min on 2 cores (see
 ``_jax_rows``). OSQP runs always: it defines the ratio column. ``--cores 1`` pins the whole run (jaxctl
-and the baselines) to one CPU core (see ``_cores``).
+and the baselines) to one CPU core (see ``_cores``). ``--keep-memory`` makes glibc's malloc keep
+freed memory for the whole run (``jaxctl.keep_freed_memory``; the baselines run in the same
+process): XLA's per-call buffers then stop page-faulting (~10,000 faults per call of set (a)).
 """
 
 from __future__ import annotations
@@ -38,6 +41,7 @@ from pathlib import Path
 from _cores import add_cores_argument, apply_cores_option, describe
 
 CORES = apply_cores_option()  # before NumPy and JAX start their threads
+KEEP_MEMORY = "--keep-memory" in sys.argv  # applied below, before the first large arrays
 
 import jax  # noqa: E402
 
@@ -49,7 +53,10 @@ import numpy as np  # noqa: E402
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "solvers"))
 import qp_data  # noqa: E402
 
+from jaxctl import keep_freed_memory  # noqa: E402
 from jaxctl.solvers import QPProblem, QPSettings, QPStatus, solve_qp  # noqa: E402
+
+KEEP_MEMORY = KEEP_MEMORY and keep_freed_memory()
 
 #: Comparison rows of set (a) run by default (``--baselines``); jaxopt only on request.
 BASELINES = ("osqp", "clarabel", "qpax", "jaxopt")
@@ -187,6 +194,10 @@ def bench_a(repeats, baselines=DEFAULT_BASELINES, n_qp=1024):
         "jaxctl f64 eps 1e-7 early polish rho 0.003 f32 its": (fast, "f8"),
         "jaxctl f64 eps 1e-7 early polish rho 0.003 f32 its refine 1": (
             fast._replace(polish_refine_iter=1, polish_delta=1e-8), "f8"),
+        "jaxctl f64 eps 1e-7 early polish rho 0.003 f32 its first check 60": (
+            fast._replace(first_check=60), "f8"),
+        "jaxctl f64 eps 1e-7 early polish rho 0.003 f32 its refine 1 first check 60": (
+            fast._replace(polish_refine_iter=1, polish_delta=1e-8, first_check=60), "f8"),
         "jaxctl f64 eps 1e-7 early polish rho_estimate f32 its": (
             early._replace(rho_estimate=True, float32_iterations=200), "f8"),
         "jaxctl f64 eps 1e-6": (tight._replace(eps_abs=1e-6, eps_rel=1e-6), "f8"),
@@ -195,11 +206,20 @@ def bench_a(repeats, baselines=DEFAULT_BASELINES, n_qp=1024):
         "jaxctl f32 eps 1e-4": (QPSettings(eps_abs=1e-4, eps_rel=1e-4), "f4"),
     }  # fmt: skip
     in_axes = (QPProblem(None, 0, None, 0, 0),)
+    calls, sols = {}, {}
     for name, (s, dt) in variants.items():
         data = QPProblem(*(jnp.asarray(v, dt) for v in (P, q, A, l, u)))
         f = jax.jit(jax.vmap(lambda p, s=s: solve_qp(p, s), in_axes=in_axes))
-        sol = jax.block_until_ready(f(data))
-        t = _median_time(lambda f=f, data=data: jax.block_until_ready(f(data)), repeats) / n_qp
+        sols[name] = jax.block_until_ready(f(data))
+        calls[name] = lambda f=f, data=data: jax.block_until_ready(f(data))
+    # round robin over the variants (each call takes well under a second), so that a slow spell of
+    # the machine hits every row alike; three times the repeats of the baselines
+    times = {name: [] for name in calls}
+    for _ in range(3 * repeats):
+        for name, call in calls.items():
+            times[name].append(_median_time(call, 1))
+    for name, sol in sols.items():
+        t = float(np.median(times[name])) / n_qp
         ok = float(np.mean(np.asarray(sol.status) == int(QPStatus.SOLVED)))
         dev = float(np.abs(np.asarray(sol.x, np.float64) - x_ref).max())
         it = np.asarray(sol.iterations)
@@ -300,6 +320,9 @@ def main(argv=None):
                     help="set (a) comparison rows: comma list of osqp, clarabel, qpax, jaxopt, or "
                     "'all' (default leaves out jaxopt, ~14 min on 2 cores)")  # fmt: skip
     add_cores_argument(ap)
+    ap.add_argument("--keep-memory", action="store_true",
+                    help="glibc malloc keeps freed memory (jaxctl.keep_freed_memory) for the whole "
+                    "run: repeated calls stop page-faulting")  # fmt: skip
     args = ap.parse_args(argv)
     baselines = parse_baselines(args.baselines)
     rows = []
@@ -310,9 +333,11 @@ def main(argv=None):
     if "c" in args.sets and qp_data.MM_DIR.is_dir():
         rows += bench_c(args.repeats)
     if args.json:
-        print(json.dumps({"rows": rows, "device": str(jax.devices()[0]), "cores": describe(CORES)}))
+        print(json.dumps({"rows": rows, "device": str(jax.devices()[0]), "cores": describe(CORES),
+                          "keep_memory": KEEP_MEMORY}))  # fmt: skip
         return
-    print(f"jaxctl QP benchmark, {describe(CORES)}")
+    memory = ", freed memory kept (glibc malloc)" if KEEP_MEMORY else ""
+    print(f"jaxctl QP benchmark, {describe(CORES)}{memory}")
     w = max(44, *(len(r["solver"]) for r in rows))
     hdr = (
         f"{'set':3s} {'solver':{w}s} {'us/QP':>10s} {'iter':>8s} {'max it':>7s} {'success':>8s} "

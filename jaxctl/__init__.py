@@ -27,6 +27,7 @@ from ._lqr import obsv as obsv
 from ._lqr import place as place
 from ._lyapunov import dlyap as dlyap
 from ._lyapunov import lyap as lyap
+from ._malloc import keep_freed_memory as keep_freed_memory
 from ._plant import Plant as Plant
 from ._plant import StateSpace as StateSpace
 from ._plant import pytree_dataclass as pytree_dataclass
@@ -93,6 +94,7 @@ __all__ = [
     "forced_response",
     "grid",
     "impulse_response",
+    "keep_freed_memory",
     "linearize",
     "lqe",
     "lqg",

@@ -7,11 +7,11 @@ A single problem is the batch ``B = 1``; ``jax.vmap`` over problems with differe
 this driver (see ``_qp_batch.py``).
 
 Loop structure (vmap friendly): an outer ``while_loop`` whose body runs ``check_interval`` ADMM
-iterations in a ``fori_loop``, then the termination / infeasibility tests (and, with
-``early_polish``, a polishing attempt), then (every ``adaptive_rho_interval`` iterations) the rho
-update and refactorisation. Members that finished are frozen; the loop stops when every member has
-a status. rho is shared by the batch and adapted from the geometric mean of the running members'
-OSQP estimates (for ``B = 1`` this is OSQP's rule).
+iterations (``first_check`` in the first block) in a ``fori_loop``, then the termination /
+infeasibility tests (and, with ``early_polish``, a polishing attempt), then (every
+``adaptive_rho_interval`` iterations) the rho update and refactorisation. Members that finished
+are frozen; the loop stops when every member has a status. rho is shared by the batch and adapted
+from the geometric mean of the running members' OSQP estimates (for ``B = 1`` this is OSQP's rule).
 
 Compaction: in a batch of at least ``COMPACT_MIN`` members the slowest member would set the pace
 of all. The loop therefore runs in phases of shrinking static sizes ``B, B/4, B/16, ...`` (down to
@@ -183,9 +183,9 @@ def admm_solve(P, q, A, l, u, x0, z0, y0, rho0, settings: QPSettings) -> RawSolu
         spol = shared_polish_setup(Ps, As, s.polish_delta)
         kmax = min(m, n)
 
+    first = s.first_check or s.check_interval  # iterations of the first block
     n_blocks = -(-s.max_iter // s.check_interval)
     max_iter = n_blocks * s.check_interval
-    rho_every = max(s.adaptive_rho_interval // s.check_interval, 1)
     alpha = s.alpha
     zero_b = jnp.zeros((n_b,), dtype)
     status0 = jnp.where(setup_ok, RUNNING, int(QPStatus.NUMERICAL_ERROR)).astype(jnp.int32)
@@ -218,12 +218,14 @@ def admm_solve(P, q, A, l, u, x0, z0, y0, rho0, settings: QPSettings) -> RawSolu
             return xn, zn, y + rv * (zr - zn)
 
         start = tuple(v.astype(it_dtype) for v in (st.x, st.z, st.y))
-        x, z, y = lax.fori_loop(0, s.check_interval - 1, lambda _, c: admm_iter(*c), start)
+        ci = s.check_interval
+        n_it = ci if first == ci else jnp.where(st.k == 0, first, ci)
+        x, z, y = lax.fori_loop(0, n_it - 1, lambda _, c: admm_iter(*c), start)
         xp_, yp_ = x, y
         x, z, y = admm_iter(x, z, y)  # the last step of the block also gives the deltas
         dx, dy = (x - xp_).astype(dtype), (y - yp_).astype(dtype)
         x, z, y = x.astype(dtype), z.astype(dtype), y.astype(dtype)
-        k = st.k + s.check_interval
+        k = st.k + n_it
         res = chk.residuals(Ps, d.q, As, d.l, d.u, x, z, y, sc)
         finite = (
             jnp.all(jnp.isfinite(x), axis=-1)
@@ -289,8 +291,8 @@ def admm_solve(P, q, A, l, u, x0, z0, y0, rho0, settings: QPSettings) -> RawSolu
             voters = voters & (res.prim > floor * res.prim_scale) & (res.dual > floor * res.dual_scale)
         rho_new = chk.aggregate_rho(st.rho, res.rho_estimate_ratio, voters)
         change = (rho_new > st.rho * s.adaptive_rho_tolerance) | (rho_new < st.rho / s.adaptive_rho_tolerance)
-        blk = k // s.check_interval
-        due = (blk % rho_every == 0) & jnp.any(voters) & change
+        crossed = k // s.adaptive_rho_interval > (k - n_it) // s.adaptive_rho_interval  # an interval ended
+        due = crossed & jnp.any(voters) & change
 
         def refactor(_):
             f = _factor(Ps, As, _rho_vector(rho_new, free, eq), s.sigma, kind)

@@ -40,10 +40,12 @@ def validate_settings(s: QPSettings) -> None:
         )
     if not s.adaptive_rho_tolerance >= 1.0:
         raise ValueError("settings.adaptive_rho_tolerance must be >= 1")
-    for name in ("scaling", "polish_refine_iter", "float32_iterations"):
+    for name in ("scaling", "polish_refine_iter", "float32_iterations", "first_check"):
         v = getattr(s, name)
         if not (isinstance(v, (int, np.integer)) and v >= 0):
             raise ValueError(f"settings.{name} must be an integer >= 0, got {v!r}")
+    if s.first_check > s.max_iter:
+        raise ValueError(f"settings.first_check must be <= max_iter, got {s.first_check} > {s.max_iter}")
     if s.kkt_solver not in _KKT_SOLVERS:
         raise ValueError(f"settings.kkt_solver must be one of {_KKT_SOLVERS}, got {s.kkt_solver!r}")
 

@@ -115,9 +115,19 @@ class QPSettings(NamedTuple):
         eps_dual_inf: tolerance of the dual infeasibility certificate.
         max_iter: maximum number of ADMM iterations (rounded up to ``check_interval``).
         check_interval: iterations between two termination checks (OSQP ``check_termination``).
+        first_check: iterations before the first termination check (0: ``check_interval``);
+            the later checks follow every ``check_interval``. A check with ``early_polish`` costs
+            as much as dozens of iterations on a shared batch, and a polish of a wrong active set
+            is wasted: checking late the first time pays where most problems need about that
+            many iterations anyway. Problems that converge sooner wait for it (warm starts
+            too). Set (a) of ``benchmarks/qp.py`` (early polish, rho 0.003, float32 iterations,
+            one core, same run): 83 -> 64 us per QP with 60 (55: no gain, 284 instead of 242 of
+            the 1,024 members still run after the first check, too many for the first
+            compaction).
         check_dualgap: also require the duality gap to meet the tolerances (as OSQP 1.0).
         adaptive_rho: adapt rho from the ratio of primal and dual residuals.
-        adaptive_rho_interval: iterations between rho updates; a multiple of ``check_interval``.
+        adaptive_rho_interval: iterations between rho updates; a multiple of ``check_interval``
+            (an update is due at the first check at or past each multiple of it).
         adaptive_rho_tolerance: adopt a new rho only if it differs by this factor (>= 1).
         scaling: number of Ruiz equilibration passes (0 disables scaling).
         polish: try to polish the solution by an active-set KKT solve after ADMM.
@@ -175,6 +185,7 @@ class QPSettings(NamedTuple):
     early_polish: bool = False
     shared_batch: bool = True
     float32_iterations: int = 0
+    first_check: int = 0
 
 
 class QPSolution(NamedTuple):

@@ -71,6 +71,17 @@ def test_float32_iterations_single_problem(seed):
     np.testing.assert_allclose(sol.x, solve_qp(prob, TIGHT).x, atol=1e-6)
 
 
+def test_first_check_single_problem():
+    # the first termination test after 40 iterations, then every 25
+    prob = random_qp(5, n=8, m=14)
+    _, _, status_ref, obj_ref = clarabel_solve(*prob)
+    assert status_ref == "Solved"
+    sol = solve_qp(prob, TIGHT._replace(first_check=40))
+    its = int(sol.iterations)
+    assert int(sol.status) == QPStatus.SOLVED and its >= 40 and (its - 40) % TIGHT.check_interval == 0
+    assert abs(float(sol.objective) - obj_ref) <= 1e-7 * max(1.0, abs(obj_ref))
+
+
 def test_unconstrained_and_equality_only():
     rng = np.random.default_rng(1)
     M = rng.standard_normal((4, 4))
@@ -233,7 +244,8 @@ def test_bad_inputs_raise(change, match):
 @pytest.mark.parametrize(
     "bad",
     [dict(alpha=2.0), dict(rho=0.0), dict(max_iter=0), dict(adaptive_rho_interval=30),
-     dict(kkt_solver="lu"), dict(scaling=-1), dict(float32_iterations=-1)],
+     dict(kkt_solver="lu"), dict(scaling=-1), dict(float32_iterations=-1), dict(first_check=-1),
+     dict(first_check=2.5), dict(first_check=5000)],
 )  # fmt: skip
 def test_bad_settings_raise(bad):
     with pytest.raises(ValueError, match="settings"):

@@ -99,6 +99,29 @@ def test_float32_iterations_keep_float64_accuracy():
     assert np.all(np.asarray(mixed.primal_residual) <= 1e-7 * (1.0 + np.abs(np.asarray(mixed.z)).max()))
 
 
+def test_first_check_delays_only_the_first_test():
+    # first test after 60 iterations, then every 25: the same solutions; problems that the
+    # default settings finish sooner wait for it
+    (P, A, q, l, u), x_ref = _tank()
+    s = QPSettings(eps_abs=1e-7, eps_rel=1e-7, early_polish=True, rho=0.003, float32_iterations=200)
+    plain = _vsolve(s, P, A, q, l, u)
+    late = _vsolve(s._replace(first_check=60), P, A, q, l, u)
+    its = np.asarray(late.iterations)
+    assert np.any(np.asarray(plain.iterations) < 60)
+    assert np.all(np.asarray(late.status) == QPStatus.SOLVED)
+    assert np.all(its >= 60) and np.all((its - 60) % s.check_interval == 0)
+    assert np.abs(np.asarray(late.x) - x_ref).max() <= 1e-8
+
+
+def test_first_check_keeps_rho_adaptation():
+    # from OSQP's rho = 0.1, the adaptation still finds a smaller rho when the first block is long
+    (P, A, q, l, u), x_ref = _tank()
+    late = _vsolve(QPSettings(eps_abs=1e-7, eps_rel=1e-7, first_check=60), P, A, q, l, u)
+    assert np.all(np.asarray(late.status) == QPStatus.SOLVED)
+    assert float(np.asarray(late.rho).max()) < 0.05
+    assert np.abs(np.asarray(late.x) - x_ref).max() <= 1e-5
+
+
 def test_float32_iterations_hand_over_to_float64():
     # without polishing, float32 iterates cannot meet eps 1e-9: float64 takes over after 50
     (P, A, q, l, u), x_ref = _tank()
