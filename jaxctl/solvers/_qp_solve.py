@@ -163,9 +163,10 @@ def solve_qp(
 
     Fast batches: for a ``vmap`` over many problems with shared ``P``, ``A`` at tight tolerances,
     the fastest settings measured (``benchmarks/qp.py`` set (a), eps 1e-7, one core) combine
-    ``early_polish=True``, ``float32_iterations=200`` and a good fixed ``rho`` (or
-    ``rho_estimate=True``): 86-110 us per four-tank QP against 290 at the defaults with
-    ``early_polish``.
+    ``early_polish=True``, ``float32_iterations=200``, a good fixed ``rho`` (or
+    ``rho_estimate=True``) and a late ``first_check`` (60), in a process that called
+    :func:`jaxctl.keep_freed_memory`: 69-81 us per four-tank QP (one or three polish refinements)
+    against 113 without ``first_check``.
 
     Example:
         >>> import jax.numpy as jnp

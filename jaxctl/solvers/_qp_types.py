@@ -120,10 +120,10 @@ class QPSettings(NamedTuple):
             as much as dozens of iterations on a shared batch, and a polish of a wrong active set
             is wasted: checking late the first time pays where most problems need about that
             many iterations anyway. Problems that converge sooner wait for it (warm starts
-            too). Set (a) of ``benchmarks/qp.py`` (early polish, rho 0.003, float32 iterations,
-            one core, same run): 83 -> 64 us per QP with 60 (55: no gain, 284 instead of 242 of
-            the 1,024 members still run after the first check, too many for the first
-            compaction).
+            too). Set (a) of ``benchmarks/qp.py`` (early polish, rho 0.003, float32 iterations, one
+            polish refinement, freed memory kept, one core, same run): 83 -> 64 us per QP with
+            60 (55: no gain, 284 instead of 242 of the 1,024 members still run after the first
+            check, too many for the first compaction).
         check_dualgap: also require the duality gap to meet the tolerances (as OSQP 1.0).
         adaptive_rho: adapt rho from the ratio of primal and dual residuals.
         adaptive_rho_interval: iterations between rho updates; a multiple of ``check_interval``
