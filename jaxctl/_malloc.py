@@ -26,7 +26,9 @@ def keep_freed_memory(top_pad_bytes: int = 64 << 20) -> bool:
 
     Large blocks come from the heap instead of fresh mappings (``M_MMAP_MAX = 0``), the heap is
     never trimmed (``M_TRIM_THRESHOLD``) and grows in steps of ``top_pad_bytes`` (``M_TOP_PAD``).
-    Repeated calls of a compiled function then reuse pages that are already mapped. The cost: the
+    Repeated calls of a compiled function then reuse pages that are already mapped (measured: ~3
+    instead of ~12,000 faults per call on an idle machine; 800-2,500 while another process keeps a
+    core busy, as some buffers then come from other threads' arenas). The cost: the
     process keeps its peak heap size until it exits. Call it once, early (before large arrays
     exist); it affects the whole process, JAX and everything else in it.
 
