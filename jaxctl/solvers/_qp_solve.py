@@ -165,8 +165,8 @@ def solve_qp(
     the fastest settings measured (``benchmarks/qp.py`` set (a), eps 1e-7, one core) combine
     ``early_polish=True``, ``float32_iterations=200``, a good fixed ``rho`` (or
     ``rho_estimate=True``) and a late ``first_check`` (60), in a process that called
-    :func:`jaxctl.keep_freed_memory`: 69-81 us per four-tank QP (one or three polish refinements)
-    against 113 without ``first_check``.
+    :func:`jaxctl.keep_freed_memory`: 69 us per four-tank QP with one polish refinement (89
+    without ``first_check``), 81 with three (113 without), same run.
 
     Example:
         >>> import jax.numpy as jnp
