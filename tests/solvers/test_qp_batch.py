@@ -113,6 +113,17 @@ def test_first_check_delays_only_the_first_test():
     assert np.abs(np.asarray(late.x) - x_ref).max() <= 1e-8
 
 
+def test_first_check_on_the_plain_vmap_path():
+    # shared_batch=False: vmap of the single-problem solver, which takes the same schedule
+    (P, A, q, l, u), x_ref = _tank()
+    s = QPSettings(eps_abs=1e-7, eps_rel=1e-7, shared_batch=False, first_check=60)
+    sol = _vsolve(s, P, A, q[:8], l[:8], u[:8])
+    its = np.asarray(sol.iterations)
+    assert np.all(np.asarray(sol.status) == QPStatus.SOLVED)
+    assert np.all(its >= 60) and np.all((its - 60) % s.check_interval == 0)
+    assert np.abs(np.asarray(sol.x) - x_ref[:8]).max() <= 1e-5
+
+
 def test_first_check_keeps_rho_adaptation():
     # from OSQP's rho = 0.1, the adaptation still finds a smaller rho when the first block is long
     (P, A, q, l, u), x_ref = _tank()
