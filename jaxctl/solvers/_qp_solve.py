@@ -165,8 +165,9 @@ def solve_qp(
     the fastest settings measured (``benchmarks/qp.py`` set (a), eps 1e-7, one core) combine
     ``early_polish=True``, ``float32_iterations=200``, a good fixed ``rho`` (or
     ``rho_estimate=True``) and a late ``first_check`` (60), in a process that called
-    :func:`jaxctl.keep_freed_memory`: 69 us per four-tank QP with one polish refinement (89
-    without ``first_check``), 81 with three (113 without), same run.
+    :func:`jaxctl.keep_freed_memory`: 20.9-24.1x faster than a warm-started OSQP loop with one
+    polish refinement (1.4e-9 from the reference), 18.4-19.9x with three (2.1e-11), in three
+    runs; ``first_check`` alone saves 22-32 % of the time per QP in each of them.
 
     Example:
         >>> import jax.numpy as jnp
