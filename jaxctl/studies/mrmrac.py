@@ -22,17 +22,24 @@ Choices where the text is silent (all parameters of :func:`run` or module consta
   the open-loop shift of the Fig. 4 step).
 
 Three claims do not hold with this plant (MRAC at ``gamma = 20`` stays bounded; MR-MRAC rejects the step in
-31.5 ms, not 20 ms; Fig. 5's T oscillation energy is not halved). Tested and not adopted (scratch runs,
-December 2026, not part of the library): unmodelled dynamics do not fix them. A first-order actuator lag
-``tau`` (a sensor lag or an input dead time of similar size acts alike) turns MRAC at ``gamma = 20`` into
-a sustained ~0.75 rad/ms limit cycle from ``tau ~ 0.65-0.7`` ms (Rohrs-type; ``gamma = 5`` and MR-MRAC
-with ``lambda = 1`` keep their SSE below one band up to 1 ms), but R-MRAC at ``sigma = 1e4`` (leakage
-``sigma Lambda ~ 2e-3``/ms) then oscillates alike, which breaks "SSE grows with sigma" from 0.65 ms and
-"inputs inside the limits" from 0.8 ms, and the rejection time grows (42 ms at 0.6 ms). No lag makes all
-18 claims hold; 16 hold at ``tau = 0.6`` ms only (0.55 and 0.65 ms each fail one more), where the MRAC
-oscillation still decays. Faster plant time constants shorten the rejection (22.6 ms at 1 / 1.6 ms,
-20.7 ms at 0.2 / 0.33 ms) but never to 20 ms; Fig. 5 does not move (at ``Lambda`` of eq. 33 MRAC and
-MR-MRAC give nearly the same loop for every lag tried).
+31.5 ms, not 20 ms; Fig. 5's T oscillation energy is not halved). The paper's figures come from the LAVA-P
+simulator, which is not published; its model eq. (1) is a matched first-order plant. MRAC does go unstable
+with this plant, but only at some 100x the paper's rates: :data:`MRAC_SCAN`, run with Fig. 4, stays
+bounded and inside the input limits at ``gamma = 100`` and ``1e3``; from ``gamma = 2e3`` the commanded
+inputs leave their limits and at ``3e3`` the loop is in a saturated oscillation (max ``||e|| ~ 140``). Where
+between depends on the plant's unpublished scales: the gains act through ``B``.
+
+Tested and not adopted (scratch runs, December 2026, not part of the library): unmodelled dynamics do
+not fix them. A first-order actuator lag ``tau`` (a sensor lag or an input dead time of similar size
+acts alike) turns MRAC at ``gamma = 20`` into a sustained ~0.75 rad/ms limit cycle from
+``tau ~ 0.65-0.7`` ms (Rohrs-type; ``gamma = 5`` and MR-MRAC with ``lambda = 1`` keep their SSE below
+one band up to 1 ms), but R-MRAC at ``sigma = 1e4`` (leakage ``sigma Lambda ~ 2e-3``/ms) then oscillates
+alike, which breaks "SSE grows with sigma" from 0.65 ms and "inputs inside the limits" from 0.8 ms, and
+the rejection time grows (42 ms at 0.6 ms). No lag makes all 18 claims hold; 16 hold at ``tau = 0.6`` ms
+only (0.55 and 0.65 ms each fail one more), where the MRAC oscillation still decays. Faster plant time
+constants shorten the rejection (22.6 ms at 1 / 1.6 ms, 20.7 ms at 0.2 / 0.33 ms) but never to 20 ms;
+Fig. 5 does not move (at ``Lambda`` of eq. 33 MRAC and MR-MRAC give nearly the same loop for every lag
+tried).
 """
 
 from __future__ import annotations
@@ -70,6 +77,8 @@ FIG4 = (
     + [("R-MRAC", 20.0, s, 0.0) for s in (1e4, 1e6, 1e8)]
     + [("MR-MRAC", 20.0, 1e8, lam) for lam in (1e-4, 1e-2, 1.0)]
 )
+#: MRAC (sigma = lambda = 0) at larger gamma, run with Fig. 4: where this plant's loop does go unstable
+MRAC_SCAN = (1e2, 1e3, 2e3, 3e3)
 
 
 def plant_and_start(plant: PlasmaSpray | None = None):
@@ -183,16 +192,20 @@ def run(
             of 60 ms) and 15 adam steps on 2 scenarios. Measured on the 2-core CPU this library is tested
             on (float64, December 2026): the whole default ``jaxctl reproduce mrmrac`` took 25 s on a quiet
             machine (Fig. 4 3.3 s, Sec. 4.2 3.0 s, sweep and tuning 14.9 s, the rest imports and
-            compilation) and up to 74 s while other jobs shared the cores; the dense sweep
-            ``sweep={"grid_values": mrmrac_sweep.FULL_GRID, "scenarios": 8}`` (5 x 5 x 5 x 8 = 1,000
-            closed loops of 6,000 steps) took 12.8 s by itself (about 3 s of it compilation).
+            compilation) and up to 74 s while other jobs shared the cores; with the 4 loops of
+            :data:`MRAC_SCAN` added, 46 s on a quiet but slower day (Fig. 4 and the scan 5.4 s); the
+            dense sweep ``sweep={"grid_values": mrmrac_sweep.FULL_GRID, "scenarios": 8}``
+            (5 x 5 x 5 x 8 = 1,000 closed loops of 6,000 steps) took 12.8 s by itself (about 3 s of it
+            compilation).
 
     Raises:
         ValueError: when float64 is off (the study refuses float32, see
             :func:`jaxctl.studies.mrmrac_sweep.require_float64`).
 
     Returns:
-        Figures: ``"fig4"`` (one row per configuration), ``"claims"`` (claim, measured, holds),
+        Figures: ``"fig4"`` (one row per configuration), ``"mrac_scan"`` (MRAC at the larger gammas of
+        :data:`MRAC_SCAN`: gamma, max error norm after ``t_dist/2``, inputs inside the limits), ``"claims"``
+        (claim, measured, holds),
         ``"eq15"``, ``"sec42"``, ``"sweep"``, ``"best_grid_point"``, ``"tuning"``, ``"table"`` (text) and
         plot paths.
     """
@@ -208,9 +221,14 @@ def run(
 
     start = time.perf_counter()
     fn, (d_eff_max, d_only_max) = _fig4_fn(horizon_ms, t_dist_ms)
-    g, s, lam = (jnp.asarray([c[i + 1] for c in FIG4]) for i in range(3))
-    res = jax.tree.map(np.asarray, fn(g, s, lam))
-    say(f"Fig. 4: {len(FIG4)} closed loops of {horizon_ms:g} ms in {time.perf_counter() - start:.1f} s")
+    configs = FIG4 + [("MRAC", g, 0.0, 0.0) for g in MRAC_SCAN]
+    g, s, lam = (jnp.asarray([c[i + 1] for c in configs]) for i in range(3))
+    res_all = jax.tree.map(np.asarray, fn(g, s, lam))
+    res = jax.tree.map(lambda v: v[: len(FIG4)], res_all)
+    elapsed = time.perf_counter() - start
+    say(
+        f"Fig. 4 and the MRAC gamma scan: {len(configs)} closed loops of {horizon_ms:g} ms in {elapsed:.1f} s"
+    )
     rows = []
     for i, (name, gamma, sigma, lm) in enumerate(FIG4):
         rows.append(
@@ -236,6 +254,25 @@ def run(
     inside = all(
         np.all(np.asarray(r["u_cmd_min"]) >= lo) and np.all(np.asarray(r["u_cmd_max"]) <= hi) for r in rows
     )
+    scan = [
+        {
+            "gamma": gamma,
+            "e_late_max": float(res_all["e_late_max"][len(FIG4) + i]),
+            "inputs_inside": bool(
+                np.all(res_all["u_cmd_min"][len(FIG4) + i] >= lo)
+                and np.all(res_all["u_cmd_max"][len(FIG4) + i] <= hi)
+            ),
+        }
+        for i, gamma in enumerate(MRAC_SCAN)
+    ]
+    figures["mrac_scan"] = scan
+    leaves = [r["gamma"] for r in scan if not r["inputs_inside"]]
+    scan_text = (
+        f"inputs leave the limits from gamma = {leaves[0]:g} (max ||e|| {scan[-1]['e_late_max']:.3g} at "
+        f"{scan[-1]['gamma']:g})"
+        if leaves
+        else "inside the limits"
+    )
     hf = [r["hf_energy"] for r in rows]
     sse = [max(r["sse_v"] / BAND[0], r["sse_T"] / BAND[1]) for r in rows]  # in units of BAND
     mr = rows[8]
@@ -247,7 +284,8 @@ def run(
         ("MRAC: gamma = 20 oscillates at high frequency (HF >= 10x gamma = 5)", f"ratio {hf[2] / hf[1]:.3g}",
          hf[2] >= 10 * hf[1]),
         ("MRAC: gamma = 20 becomes unstable",
-         f"bounded: max ||e|| {rows[2]['e_late_max']:.3g} after t_dist/2, SSE {sse[2]:.3g} x BAND",
+         f"bounded: max ||e|| {rows[2]['e_late_max']:.3g} after t_dist/2, SSE {sse[2]:.3g} x BAND; "
+         f"scan of gamma {', '.join(f'{v:g}' for v in MRAC_SCAN)}: {scan_text}",
          not (np.isfinite(rows[2]["e_late_max"]) and sse[2] < 1.0)),
         ("MRAC: small gamma slow (settle gamma=1 > gamma=5)",
          f"{rows[0]['settle_ms']:.3g} vs {rows[1]['settle_ms']:.3g} ms",

@@ -51,6 +51,11 @@ def test_claims_that_do_not_reproduce_are_reported(figures):
     # MR-MRAC (lambda = 1) removes most of R-MRAC's (sigma = 1e8) steady-state error
     assert rows[8]["sse_v"] < 0.1 * rows[5]["sse_v"]
     assert np.isfinite(rows[8]["reject_ms"])
+    # the loop does go unstable at much larger rates: bounded at gamma = 100, saturated at 3e3
+    scan = {r["gamma"]: r for r in figures["mrac_scan"]}
+    assert sorted(scan) == sorted(mrmrac.MRAC_SCAN)
+    assert scan[1e2]["inputs_inside"] and not scan[3e3]["inputs_inside"]
+    assert "inputs leave the limits from gamma" in claims["MRAC: gamma = 20 becomes unstable"]["measured"]
 
 
 def test_sec42_and_outputs(figures):
