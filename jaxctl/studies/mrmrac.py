@@ -251,17 +251,17 @@ def run(
         )
     figures: dict[str, Any] = {"dt_ms": DT, "horizon_ms": horizon_ms, "t_dist_ms": t_dist_ms, "fig4": rows}
     lo, hi = np.asarray(PLASMA_U_MIN), np.asarray(PLASMA_U_MAX)
-    inside = all(
-        np.all(np.asarray(r["u_cmd_min"]) >= lo) and np.all(np.asarray(r["u_cmd_max"]) <= hi) for r in rows
-    )
+
+    def within_limits(u_cmd_min, u_cmd_max) -> bool:
+        return bool(np.all(np.asarray(u_cmd_min) >= lo) and np.all(np.asarray(u_cmd_max) <= hi))
+
+    inside = all(within_limits(r["u_cmd_min"], r["u_cmd_max"]) for r in rows)
+    k = len(FIG4)
     scan = [
         {
             "gamma": gamma,
-            "e_late_max": float(res_all["e_late_max"][len(FIG4) + i]),
-            "inputs_inside": bool(
-                np.all(res_all["u_cmd_min"][len(FIG4) + i] >= lo)
-                and np.all(res_all["u_cmd_max"][len(FIG4) + i] <= hi)
-            ),
+            "e_late_max": float(res_all["e_late_max"][k + i]),
+            "inputs_inside": within_limits(res_all["u_cmd_min"][k + i], res_all["u_cmd_max"][k + i]),
         }
         for i, gamma in enumerate(MRAC_SCAN)
     ]
