@@ -8,6 +8,10 @@ from ._kalman import kalman_init as kalman_init
 from ._kalman import kalman_predict as kalman_predict
 from ._kalman import kalman_update as kalman_update
 from ._kalman import lqg as lqg
+from ._mpc import CondensedMPC as CondensedMPC
+from ._mpc import MPCState as MPCState
+from ._mpc import condensed_mpc as condensed_mpc
+from ._mpc import linear_mpc as linear_mpc
 from ._mrac import MRACParams as MRACParams
 from ._mrac import MRACState as MRACState
 from ._mrac import MRACVariables as MRACVariables
@@ -23,19 +27,23 @@ from ._state_feedback import state_feedback as state_feedback
 
 __all__ = [
     "CascadeState",
+    "CondensedMPC",
     "KalmanFilterResult",
     "KalmanState",
     "LQGState",
+    "MPCState",
     "MRACParams",
     "MRACState",
     "MRACVariables",
     "PIDState",
     "StateFeedbackState",
     "cascade",
+    "condensed_mpc",
     "kalman_filter",
     "kalman_init",
     "kalman_predict",
     "kalman_update",
+    "linear_mpc",
     "lqg",
     "mrac",
     "mrac_params",
