@@ -12,9 +12,11 @@ def _free_compiled_code():
     """Drop JAX's compiled executables after each test module.
 
     Each XLA:CPU executable keeps ~6 memory mappings of JIT code; the module-level jitted kernels keep
-    one executable per shape and static argument. Over the whole suite in one process that passed
-    Linux's default limit of 65,530 mappings per process (``vm.max_map_count``), and the next
-    compilation segfaulted inside XLA.
+    one executable per shape and static argument. Without this, the whole suite in one process grew
+    towards Linux's limit of 65,530 mappings per process (``vm.max_map_count``; 23,700 after 128 of
+    447 tests), and with linear MPC's tests added a compilation late in the run segfaulted inside XLA.
+    The same crash follows from a limit lowered to 4,000 (LLVM: "Cannot allocate memory"). With it,
+    the peak is ~9,500.
     """
     yield
     jax.clear_caches()

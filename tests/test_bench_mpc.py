@@ -1,0 +1,26 @@
+"""benchmarks/mpc.py at a tiny size: its NumPy/OSQP closed loop and jaxctl's agree with the reference."""
+
+import json
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+import mpc as bench  # noqa: E402
+
+
+def test_closed_loops_agree_with_the_reference(capsys):
+    bench.main(["--scenarios", "3", "--steps", "4", "--repeats", "1", "--reference", "3", "--json"])
+    rows = {r["solver"]: r for r in json.loads(capsys.readouterr().out)["rows"]}
+    assert set(rows) == set(bench.OSQP_ROWS) | set(bench.JAXCTL_ROWS)
+    assert all(r["solved"] == 1.0 for r in rows.values())
+    for name in bench.JAXCTL_ROWS:  # eps 1e-7 with polish: the exact active-set solution
+        assert rows[name]["max |u - u_ref|"] < 1e-8
+    assert rows["OSQP loop warm eps 1e-7"]["max |u - u_ref|"] < 1e-4
+    assert 0 < rows["OSQP loop warm eps 1e-7"]["max |u - u_ref|"]  # a real, independent solve
+
+
+def test_reference_loop_moves_respect_the_input_box():
+    u = bench.reference_closed_loops(bench.initial_states(2, seed=1), 5)
+    assert u.shape == (2, 5, 2)
+    assert abs(u).max() <= bench.U_MAX + 1e-12
+    assert abs(u).max() > bench.U_MAX - 1e-6  # the box is active early on (levels far from the setpoint)
