@@ -26,6 +26,7 @@ Usage: ``python benchmarks/mpc.py [--scenarios 256] [--steps 30] [--repeats 3] [
 from __future__ import annotations
 
 import argparse
+import functools
 import sys
 from pathlib import Path
 
@@ -73,11 +74,17 @@ def initial_states(n: int, seed: int = 0) -> np.ndarray:
     return np.random.default_rng(seed).uniform(X_MIN, X_MIN + 20.0, size=(n, 4))
 
 
+@functools.cache
+def numpy_qp_data():
+    """The condensed QP of :data:`MPC` as NumPy arrays ``(H, G, Sx, Su, Qb, lo, hi)``, built once."""
+    mpc = condensed_mpc(**MPC)
+    return tuple(np.asarray(m) for m in (mpc.H, mpc.G, mpc.Sx, mpc.Su, mpc.Qb, mpc.lo, mpc.hi))
+
+
 def numpy_closed_loop(solve, x0: np.ndarray, steps: int) -> np.ndarray:
     """Moves ``(steps, 2)`` of the closed loop from ``x0``; ``solve(q, l, u) -> U`` solves one QP."""
-    mpc = condensed_mpc(**MPC)
-    Sx, Su, Qb = (np.asarray(m) for m in (mpc.Sx, mpc.Su, mpc.Qb))
-    lo, hi, n_in = np.asarray(mpc.lo), np.asarray(mpc.hi), 2 * MPC["N"]
+    _, _, Sx, Su, Qb, lo, hi = numpy_qp_data()
+    n_in = 2 * MPC["N"]
     x, moves = np.array(x0, float), []
     for _ in range(steps):
         free = Sx @ x
@@ -94,12 +101,11 @@ def osqp_closed_loops(x0s, steps, eps):
     import osqp
     import scipy.sparse as sp
 
-    mpc = condensed_mpc(**MPC)
+    H, G = numpy_qp_data()[:2]
     solver = osqp.OSQP()
-    m = mpc.G.shape[0]
-    solver.setup(sp.csc_matrix(np.triu(np.asarray(mpc.H))), np.zeros(mpc.H.shape[0]),
-                 sp.csc_matrix(np.asarray(mpc.G)), -np.ones(m), np.ones(m), verbose=False,
-                 eps_abs=eps, eps_rel=eps)  # fmt: skip
+    m = G.shape[0]
+    solver.setup(sp.csc_matrix(np.triu(H)), np.zeros(H.shape[0]), sp.csc_matrix(G), -np.ones(m),
+                 np.ones(m), verbose=False, eps_abs=eps, eps_rel=eps)  # fmt: skip
     failures = []
 
     def solve(q, lo, hi):
@@ -114,8 +120,7 @@ def osqp_closed_loops(x0s, steps, eps):
 
 def reference_closed_loops(x0s, steps):
     """Moves ``(S, steps, 2)`` with every QP solved by ``qp_data.reference_solve``."""
-    mpc = condensed_mpc(**MPC)
-    H, G = np.asarray(mpc.H), np.asarray(mpc.G)
+    H, G = numpy_qp_data()[:2]
 
     def solve(q, lo, hi):
         x, _, status, _ = qp_data.reference_solve(H, q, G, lo, hi)
@@ -151,15 +156,18 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     x0s = initial_states(args.scenarios)
     n_ref = min(args.reference, args.scenarios)
+    print(f"reference closed loops ({n_ref} scenarios) ...", file=sys.stderr, flush=True)
     u_ref = reference_closed_loops(x0s[:n_ref], args.steps)
     n_qp = args.scenarios * args.steps
     rows = []
     for name, eps in OSQP_ROWS.items():
+        print(f"timing {name} ...", file=sys.stderr, flush=True)
         moves, failed = osqp_closed_loops(x0s, args.steps, eps)
         t = median_time(lambda eps=eps: osqp_closed_loops(x0s, args.steps, eps), args.repeats)
         rows.append([name, 1e6 * t / n_qp, 1.0 - failed, float(np.abs(moves[:n_ref] - u_ref).max())])
     x0j = jnp.asarray(x0s)
     for name, settings in JAXCTL_ROWS.items():
+        print(f"compiling and timing {name} ...", file=sys.stderr, flush=True)
         run = jaxctl_closed_loops(settings, args.steps)
         moves, status = jax.block_until_ready(run(x0j))
         t = median_time(lambda run=run: jax.block_until_ready(run(x0j)), args.repeats)
