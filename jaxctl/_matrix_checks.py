@@ -45,15 +45,30 @@ def _square(name, A):
     return A
 
 
-def _check_symmetric(name, M, positive=False):
+def _input_matrix(B, n):
+    """``B`` as an ``(n, n_u)`` matrix (a 1-D ``(n,)`` becomes one column), ValueError otherwise."""
+    B = _arr(B)
+    if B.ndim == 1:
+        B = B[:, None]
+    if B.ndim != 2 or B.shape[0] != n:
+        raise ValueError(f"B must have shape ({n}, n_u), got {B.shape}")
+    return B
+
+
+def _check_symmetric(name, M, positive=False, semidefinite=False):
+    """ValueError unless concrete ``M`` is symmetric (and positive definite / semi-definite if asked)."""
     if not _concrete(M):
         return
     M = np.asarray(M)
     scale = max(1.0, float(np.max(np.abs(M))))
     if np.max(np.abs(M - M.T)) > 1e-8 * scale:
         raise ValueError(f"{name} must be symmetric")
-    if positive and np.min(np.linalg.eigvalsh(0.5 * (M + M.T))) <= 0:
-        raise ValueError(f"{name} must be symmetric positive definite")
+    if positive or semidefinite:
+        low = np.min(np.linalg.eigvalsh(0.5 * (M + M.T)))
+        if positive and low <= 0:
+            raise ValueError(f"{name} must be symmetric positive definite")
+        if semidefinite and low < -1e-10 * scale:
+            raise ValueError(f"{name} must be symmetric positive semi-definite")
 
 
 def _sym(M):

@@ -36,7 +36,7 @@ import numpy as np
 from jax import lax
 
 from ._lyapunov import _stein, _sylvester
-from ._matrix_checks import _arr, _check_symmetric, _concrete, _float_dtype, _mat, _square, _sym
+from ._matrix_checks import _check_symmetric, _concrete, _float_dtype, _input_matrix, _mat, _square, _sym
 
 __all__ = [
     "CareResult",
@@ -253,11 +253,7 @@ def _riccati_jvp(discrete, tol, max_steps, primals, tangents):
 def _solve_riccati(discrete, A, B, Q, R, S, tol, max_steps):
     A = _square("A", A)
     n = A.shape[0]
-    B = _arr(B)
-    if B.ndim == 1:
-        B = B[:, None]
-    if B.ndim != 2 or B.shape[0] != n:
-        raise ValueError(f"B must have shape ({n}, m), got {B.shape}")
+    B = _input_matrix(B, n)
     m = B.shape[1]
     dtype = _float_dtype(A, B, Q, R, S)
     A, B = _mat("A", A, (n, n), dtype), _mat("B", B, (n, m), dtype)

@@ -10,7 +10,7 @@ import numpy as np
 
 from .._controller import Controller
 from .._lqr import dlqr
-from .._matrix_checks import _check_symmetric, _concrete, _float_dtype, _mat, _square
+from .._matrix_checks import _check_symmetric, _concrete, _float_dtype, _input_matrix, _mat, _square
 from ..solvers import QPProblem, QPSettings, QPSolution, solve_qp
 
 __all__ = ["CondensedMPC", "MPCState", "condensed_mpc", "linear_mpc"]
@@ -90,9 +90,9 @@ def condensed_mpc(A, B, Q, R, N: int, P_f=None, u_min=None, u_max=None, x_min=No
     A, B = _mat("A", A, (n_x, n_x), dt), _mat("B", B, (n_x, n_u), dt)
     Q, R = _mat("Q", Q, (n_x, n_x), dt), _mat("R", R, (n_u, n_u), dt)
     _check_symmetric("R", R, positive=True)
-    _check_semidefinite("Q", Q)
+    _check_symmetric("Q", Q, semidefinite=True)
     P_f = dlqr(A, B, Q, R).S if P_f is None else _mat("P_f", P_f, (n_x, n_x), dt)
-    _check_semidefinite("P_f", P_f)
+    _check_symmetric("P_f", P_f, semidefinite=True)
     bounds = [_box(name, v, size, dt, d) for name, v, size, d in (
         ("u_min", u_min, n_u, -jnp.inf), ("u_max", u_max, n_u, jnp.inf),
         ("x_min", x_min, n_x, -jnp.inf), ("x_max", x_max, n_x, jnp.inf))]  # fmt: skip
@@ -113,23 +113,6 @@ def condensed_mpc(A, B, Q, R, N: int, P_f=None, u_min=None, u_max=None, x_min=No
     return CondensedMPC(0.5 * (H + H.T), G, Sx, Su, Qb, lo, hi, int(n_u))
 
 
-def _input_matrix(B, n_x):
-    B = jnp.asarray(B) if isinstance(B, jax.core.Tracer) else np.asarray(B)
-    if B.ndim == 1 and B.shape[0] == n_x:
-        B = B.reshape(n_x, 1)
-    if B.ndim != 2 or B.shape[0] != n_x:
-        raise ValueError(f"B must have shape ({n_x}, n_u), got {B.shape}")
-    return B
-
-
-def _check_semidefinite(name, M):
-    _check_symmetric(name, M)
-    if _concrete(M):
-        M = np.asarray(M)
-        if np.min(np.linalg.eigvalsh(0.5 * (M + M.T))) < -1e-10 * max(1.0, float(np.abs(M).max())):
-            raise ValueError(f"{name} must be symmetric positive semi-definite")
-
-
 class MPCState(NamedTuple):
     """State of :func:`linear_mpc`: the last QP solution (warm start, status, iterations) and a counter."""
 
@@ -143,13 +126,13 @@ def linear_mpc(A, B, Q, R, N: int, *, P_f=None, u_min=None, u_max=None, x_min=No
     measured state ``y = x (n_x,)`` and the state reference ``r (n_x,)``, and applies ``u_0``.
 
     ``init`` solves the first QP from a cold start; every later QP is warm-started from the previous
-    sample's solution. Its matrices are built once and closed
-    over, so ``jax.vmap`` over scenarios (initial states, references, disturbances) leaves ``P`` and
-    ``A`` of the QP unbatched and :func:`~jaxctl.solvers.solve_qp` takes its shared-matrix batch path
-    (one factorisation, matrix-matrix iterations). Arguments are those of :func:`condensed_mpc`, plus
-    ``settings`` for the QP solver (default: eps 1e-7 with early polish). The input cost is on ``u``
-    itself: a state reference that needs a non-zero steady input is reached with an offset, so work in
-    deviation coordinates of the equilibrium to track.
+    sample's solution. Its matrices are built once and closed over, so ``jax.vmap`` over scenarios
+    (initial states, references, disturbances) leaves ``P`` and ``A`` of the QP unbatched and
+    :func:`~jaxctl.solvers.solve_qp` takes its shared-matrix batch path (one factorisation,
+    matrix-matrix iterations). Arguments are those of :func:`condensed_mpc`, plus ``settings`` for the
+    QP solver (default: eps 1e-7 with early polish). The input cost is on ``u`` itself: a state
+    reference that needs a non-zero steady input is reached with an offset, so work in deviation
+    coordinates of the equilibrium to track.
 
     A failed solve (status other than SOLVED) still applies its ``u_0`` projected on the input bounds;
     ``state.solution.status`` says so, sample by sample.
@@ -157,7 +140,6 @@ def linear_mpc(A, B, Q, R, N: int, *, P_f=None, u_min=None, u_max=None, x_min=No
     mpc = condensed_mpc(A, B, Q, R, N, P_f, u_min, u_max, x_min, x_max)
     n_u = mpc.n_u
     u_lo, u_hi = mpc.lo[:n_u], mpc.hi[:n_u]
-
     n_x = mpc.Sx.shape[1]
 
     def qp(y, r):
