@@ -42,7 +42,7 @@ jax.config.update("jax_enable_x64", True)
 
 import numpy as np  # noqa: E402
 
-from jaxctl._report import dumps, format_table  # noqa: E402
+from jaxctl._internal.report import dumps, format_table  # noqa: E402
 from jaxctl.filters import hankel_lowrank  # noqa: E402
 from jaxctl.filters._hankel import SUBSPACE_MAX_RANK  # noqa: E402
 

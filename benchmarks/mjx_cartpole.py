@@ -31,7 +31,7 @@ jax.config.update("jax_enable_x64", True)
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
-from jaxctl._report import dumps, format_table, median_time  # noqa: E402
+from jaxctl._internal.report import dumps, format_table, median_time  # noqa: E402
 from jaxctl.plants._mjx import CARTPOLE_MJCF, _import_mujoco, cartpole_mjx  # noqa: E402
 
 _import_mujoco()  # mujoco-mjx's import notes go to stderr, keeping the --json output clean

@@ -45,7 +45,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "solvers"
 import qp_data  # noqa: E402
 
 import jaxctl  # noqa: E402
-from jaxctl._report import dumps, format_table, median_time  # noqa: E402
+from jaxctl._internal.report import dumps, format_table, median_time  # noqa: E402
 from jaxctl.controllers import condensed_mpc, linear_mpc  # noqa: E402
 from jaxctl.controllers._mpc import MPC_SETTINGS  # noqa: E402
 from jaxctl.solvers import QPStatus  # noqa: E402
@@ -171,7 +171,7 @@ def main(argv=None) -> int:
         run = jaxctl_closed_loops(settings, args.steps)
         moves, status = jax.block_until_ready(run(x0j))
         t = median_time(lambda run=run: jax.block_until_ready(run(x0j)), args.repeats)
-        solved = float(np.mean(np.asarray(status) == int(QPStatus.SOLVED)))
+        solved = float(np.mean(np.asarray(status) == int(QPStatus.SUCCESS)))
         rows.append([name, 1e6 * t / n_qp, solved, float(np.abs(np.asarray(moves)[:n_ref] - u_ref).max())])
     t_osqp = rows[0][1]
     rows = [r + [t_osqp / r[1]] for r in rows]

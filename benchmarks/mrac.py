@@ -1,8 +1,8 @@
 """Benchmark: 10,000 MR-MRAC plasma-spray closed loops through jaxctl against scipy ``solve_ivp``.
 
-Workload: :data:`jaxctl.studies.mrmrac_sweep.FULL_GRID` (5 x 5 x 5 values of gamma, sigma, lambda) x 80
+Workload: :data:`jaxctl.studies.mrmrac.sweep.FULL_GRID` (5 x 5 x 5 values of gamma, sigma, lambda) x 80
 disturbance scenarios (smooth random injection velocity and arc voltage of
-:func:`jaxctl.studies.mrmrac_sweep.scenario_disturbance`, indices 1..80, on from ``t = 0`` so the closed
+:func:`jaxctl.studies.mrmrac.sweep.scenario_disturbance`, indices 1..80, on from ``t = 0`` so the closed
 loop is smooth: a disturbance switched on at a sample time puts an O(dt) error of ~6e-5 into RK4 through
 its last stage, measured, which would hide RK4's own accuracy) = 10,000 closed loops of 50 ms at 0.01 ms
 (5,000 steps). Each returns its final closed-loop state, 34 numbers: plant ``y (2)``, reference model
@@ -17,13 +17,13 @@ What is compared (the same run, float64):
   machine drifts; each rtol keeps the faster, the conservative baseline).
 - **jaxctl RK4, continuous loop, vmap per scenario**: the same continuous closed loop (34 states;
   ``mrac_rates`` and ``PlasmaSpray.dynamics`` of the library) as a jaxctl plant
-  (:class:`jaxctl.studies.mrmrac_batch.ClosedLoop`), integrated by ``jaxctl.simulate`` with classic RK4
+  (:class:`mrac_loops.ClosedLoop`), integrated by ``jaxctl.simulate`` with classic RK4
   at 0.01 ms, all scenarios through ``jaxctl.sweep``.
-- **jaxctl RK4, continuous loop, batch-last** (:class:`jaxctl.studies.mrmrac_batch.BlockLoop`): the
+- **jaxctl RK4, continuous loop, batch-last** (:class:`mrac_loops.BlockLoop`): the
   same closed loop, equations, RK4, step and ``simulate``, with ``b`` scenarios per jaxctl plant and
   the batch in the last (fast) axis (``mrac_rates`` evaluated batch-last), blocks through
   ``jaxctl.sweep``; the disturbances' sines with the scalar libm ``sin`` (``jnp.sin``) and with
-  jaxctl's vectorisable float64 ``sin`` (``jaxctl._fastmath.sin``, here ``vector_sin``, within a few
+  jaxctl's vectorisable float64 ``sin`` (``jaxctl._internal.fastmath.sin``, here ``vector_sin``, within a few
   1e-16 of ``np.sin``; :mod:`jaxctl.signals` uses it, so the vmap row has it too). Their final states
   are checked against the vmap row on all scenarios (within ~2e-13 block-relative).
 - **jaxctl sampled-data loop** (what the study simulates): ``simulate(PlasmaSpray, mrac(...))``: the
@@ -62,7 +62,7 @@ run with ``--repeats 3`` (median of three timed sweeps per row): solve_ivp 266 m
 200: 7.67 s, **347x** (191x in CPU time); blocks of 400: 8.92 s, 298x; vmap per scenario 32.7 s, 82x;
 sampled-data loop 44.7 s, 8.7x. Float32:
 finite, but the gains K, K_f end up to 200 % off (outputs 1.5 %), so the study refuses float32
-(:func:`jaxctl.studies.mrmrac_sweep.require_float64`).
+(:func:`jaxctl.studies.mrmrac.sweep.require_float64`).
 
     python benchmarks/mrac.py [--scenarios 10000] [--sample 8] [--chunks 512] [--blocks 200,400]
         [--cpu-devices 2] [--vector-width 512] [--repeats 1] [--json]
@@ -92,14 +92,7 @@ if "--float32-worker" not in sys.argv:
 
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
-
-import jaxctl  # noqa: E402
-from jaxctl._fastmath import sin as vector_sin  # noqa: E402
-from jaxctl._report import dumps, format_table  # noqa: E402
-from jaxctl.plants import PLASMA_U_MAX, PLASMA_U_MIN  # noqa: E402
-from jaxctl.studies import mrmrac as M  # noqa: E402
-from jaxctl.studies import mrmrac_sweep as S  # noqa: E402
-from jaxctl.studies.mrmrac_batch import (  # noqa: E402  # noqa: E402
+from mrac_loops import (  # noqa: E402
     BLOCKS,
     BlockLoop,
     block_final_states,
@@ -107,6 +100,13 @@ from jaxctl.studies.mrmrac_batch import (  # noqa: E402  # noqa: E402
     continuous_final_state,
     initial_state,
 )
+
+import jaxctl  # noqa: E402
+from jaxctl._internal.fastmath import sin as vector_sin  # noqa: E402
+from jaxctl._internal.report import dumps, format_table  # noqa: E402
+from jaxctl.plants import PLASMA_U_MAX, PLASMA_U_MIN  # noqa: E402
+from jaxctl.studies import mrmrac as M  # noqa: E402
+from jaxctl.studies.mrmrac import sweep as S  # noqa: E402
 
 HORIZON = 50.0  # ms
 STEPS = 5000

@@ -15,7 +15,7 @@ jaxctl 0.39 s, scipy 32.7 s extrapolated, 84x (goal 20x), cost +0.30 % over scip
 sampled limbs stopped at ``max_iter`` while still descending); with the default exact-Hessian limb
 steps (``fit_limbs(hessian_after=8)``), load average ~4 at the start: 0.54 s against 45.3 s, 84x, cost
 +0.005 % (399 of 400 limbs within 1e-6 px^2 of scipy or lower, 2 lower; one converged to another local
-minimum, 0.18 px^2 higher). The vmapped LM before :func:`jaxctl.pose.levenberg_marquardt_batch` took
+minimum, 0.18 px^2 higher). The vmapped LM before :func:`jaxctl.solvers.levenberg_marquardt_batch` took
 0.9-1.3 s (15-30x): one slow frame kept the whole batch iterating to ``max_iter``.
 
     python benchmarks/pose.py [--frames 1000] [--baseline-sample 100] [--repeats 3] [--json]
@@ -39,7 +39,7 @@ from scipy.optimize import least_squares  # noqa: E402
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "pose"))
 from pose_reference import rotation, stereo_residual  # noqa: E402
 
-from jaxctl._report import dumps, format_table, median_time  # noqa: E402
+from jaxctl._internal.report import dumps, format_table, median_time  # noqa: E402
 from jaxctl.pose import BODY, body_model, fit_body, fit_limbs, kabsch, puppet, triangulate, walker, zed2  # noqa: E402
 from jaxctl.pose._puppet2 import BEND, LIMB_NAMES, ROOT_ROWS, _limb_init  # noqa: E402
 

@@ -54,7 +54,7 @@ import numpy as np  # noqa: E402
 from scipy.optimize import least_squares  # noqa: E402
 from scipy.sparse import lil_matrix  # noqa: E402
 
-from jaxctl._report import dumps, format_table  # noqa: E402
+from jaxctl._internal.report import dumps, format_table  # noqa: E402
 from jaxctl.pose import BONES, bone_length_cv, mpjpe, reconstruct, walker, zed2  # noqa: E402
 from jaxctl.studies.pose import CONFIGS  # noqa: E402
 

@@ -220,7 +220,7 @@ def bench_a(repeats, baselines=DEFAULT_BASELINES, n_qp=1024):
             times[name].append(_median_time(call, 1))
     for name, sol in sols.items():
         t = float(np.median(times[name])) / n_qp
-        ok = float(np.mean(np.asarray(sol.status) == int(QPStatus.SOLVED)))
+        ok = float(np.mean(np.asarray(sol.status) == int(QPStatus.SUCCESS)))
         dev = float(np.abs(np.asarray(sol.x, np.float64) - x_ref).max())
         it = np.asarray(sol.iterations)
         rows.append(_row("a", name, t, float(np.mean(it)), ok, dev) | {"max_iter": int(it.max())})
@@ -264,7 +264,7 @@ def bench_b(repeats):
         total_t += _median_time(lambda st=stacked: jax.block_until_ready(f(st)), repeats)
         x_ref = np.stack([qp_data.clarabel_solve(*p)[0] for p in probs])
         iters += list(np.asarray(sol.iterations))
-        ok += int(np.sum(np.asarray(sol.status) == int(QPStatus.SOLVED)))
+        ok += int(np.sum(np.asarray(sol.status) == int(QPStatus.SUCCESS)))
         dev = max(dev, float(np.abs(np.asarray(sol.x) - x_ref).max()))
         n_all += len(probs)
         all_probs += probs
@@ -292,7 +292,7 @@ def bench_c(repeats):
         sol = jax.block_until_ready(solve_qp(prob, s))
         t_j += _median_time(lambda p=prob: jax.block_until_ready(solve_qp(p, s)), repeats)
         it_j.append(int(sol.iterations))
-        solved = int(sol.status) == int(QPStatus.SOLVED)
+        solved = int(sol.status) == int(QPStatus.SUCCESS)
         ok_j += solved
         t, (xs, its, ok) = _osqp_loop([(P, q, A, l, u)], repeats, eps_abs=1e-6, eps_rel=1e-6)
         t_o += t

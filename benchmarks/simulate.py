@@ -30,7 +30,7 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 import jaxctl  # noqa: E402
-from jaxctl._report import dumps, format_table, median_time  # noqa: E402
+from jaxctl._internal.report import dumps, format_table, median_time  # noqa: E402
 from jaxctl.studies import demo  # noqa: E402
 
 

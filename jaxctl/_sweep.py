@@ -12,7 +12,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-from ._progress import Progress
+from ._internal.progress import Progress
 
 __all__ = ["grid", "sweep"]
 

@@ -6,7 +6,7 @@ import argparse
 import importlib
 import sys
 
-from ._report import dumps
+from ._internal.report import dumps
 
 
 def _enable_x64() -> None:

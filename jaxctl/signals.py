@@ -15,7 +15,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from . import _fastmath
+from ._internal import fastmath as _fastmath
 from ._plant import pytree_dataclass
 
 __all__ = [

@@ -21,7 +21,7 @@ import numpy as np
 from jax import lax
 
 from .._controller import Controller
-from .._matrix_checks import _float_dtype
+from .._internal.checks import _float_dtype
 from .._plant import StateSpace
 
 __all__ = [

@@ -9,8 +9,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._controller import Controller
-from .._lqr import dlqr
-from .._matrix_checks import _check_symmetric, _concrete, _float_dtype, _input_matrix, _mat, _square
+from .._internal.checks import _check_symmetric, _concrete, _float_dtype, _input_matrix, _mat, _square
+from ..lti import dlqr
 from ..solvers import QPProblem, QPSettings, QPSolution, solve_qp
 
 __all__ = ["CondensedMPC", "MPCState", "condensed_mpc", "linear_mpc"]
@@ -134,7 +134,7 @@ def linear_mpc(A, B, Q, R, N: int, *, P_f=None, u_min=None, u_max=None, x_min=No
     reference that needs a non-zero steady input is reached with an offset, so work in deviation
     coordinates of the equilibrium to track.
 
-    A failed solve (status other than SOLVED) still applies its ``u_0`` projected on the input bounds;
+    A failed solve (status other than SUCCESS) still applies its ``u_0`` projected on the input bounds;
     ``state.solution.status`` says so, sample by sample.
     """
     mpc = condensed_mpc(A, B, Q, R, N, P_f, u_min, u_max, x_min, x_max)

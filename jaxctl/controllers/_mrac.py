@@ -41,7 +41,7 @@ import numpy as np
 
 from .._controller import Controller
 from .._integrate import rk4_step
-from .._lyapunov import lyap
+from ..lti import lyap
 
 __all__ = ["MRACParams", "MRACState", "MRACVariables", "mrac", "mrac_params", "mrac_rates"]
 

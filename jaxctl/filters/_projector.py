@@ -62,13 +62,13 @@ def _orthonormalise(Z: jax.Array, Q_old: jax.Array) -> jax.Array:
     return jnp.stack(cols, -1)
 
 
-def _subspace_iteration(G: jax.Array, Q0: jax.Array, max_steps: int) -> jax.Array:
+def _subspace_iteration(G: jax.Array, Q0: jax.Array, max_iter: int) -> jax.Array:
     """Orthogonal iteration ``Q <- orth(G Q)`` from ``Q0`` until the subspace stops moving."""
     tol = 100 * float(jnp.finfo(G.dtype).eps)
 
     def cond(c):
         k, _, change = c
-        return (k < max_steps) & (change > tol)
+        return (k < max_iter) & (change > tol)
 
     def body(c):
         k, Q, _ = c
@@ -82,7 +82,7 @@ def _subspace_iteration(G: jax.Array, Q0: jax.Array, max_steps: int) -> jax.Arra
 
 
 @functools.partial(jax.custom_jvp, nondiff_argnums=(2, 3))
-def top_subspace(G: jax.Array, Q0: jax.Array, method: str = "eigh", max_steps: int = 200) -> jax.Array:
+def top_subspace(G: jax.Array, Q0: jax.Array, method: str = "eigh", max_iter: int = 200) -> jax.Array:
     """Basis ``Q (..., m, r)`` of the dominant ``r``-dimensional eigenspace of ``G (..., m, m)``.
 
     Args:
@@ -90,8 +90,8 @@ def top_subspace(G: jax.Array, Q0: jax.Array, method: str = "eigh", max_steps: i
         Q0: warm start ``(..., m, r)`` with orthonormal columns (used by ``"subspace"``; its value
             only fixes ``r`` for ``"eigh"``). Not differentiated.
         method: ``"eigh"`` (LAPACK eigendecomposition) or ``"subspace"`` (orthogonal iteration from
-            ``Q0`` to ``100 eps`` subspace change, at most ``max_steps`` products).
-        max_steps: cap on subspace iterations.
+            ``Q0`` to ``100 eps`` subspace change, at most ``max_iter`` products).
+        max_iter: cap on subspace iterations.
 
     Returns:
         ``Q`` with orthonormal columns; only ``Q Q^T`` is meaningful (and differentiable, see module).
@@ -99,7 +99,7 @@ def top_subspace(G: jax.Array, Q0: jax.Array, method: str = "eigh", max_steps: i
     if method == "eigh":
         return eigh_subspace(G, Q0.shape[-1])
     if method == "subspace":
-        return _subspace_iteration(G, Q0, max_steps)
+        return _subspace_iteration(G, Q0, max_iter)
     raise ValueError(f"method must be 'eigh' or 'subspace', got {method!r}")
 
 
@@ -119,10 +119,10 @@ def _dP_Q(G: jax.Array, dG: jax.Array, Q: jax.Array) -> jax.Array:
 
 
 @top_subspace.defjvp
-def _top_subspace_jvp(method, max_steps, primals, tangents):
+def _top_subspace_jvp(method, max_iter, primals, tangents):
     G, Q0 = primals
     dG, _ = tangents
-    Q = top_subspace(G, Q0, method, max_steps)
+    Q = top_subspace(G, Q0, method, max_iter)
     return Q, _dP_Q(G, dG, Q)
 
 
@@ -184,7 +184,7 @@ class SubspaceIteration(NamedTuple):
     done: jax.Array
 
 
-def subspace_iteration_last(G: jax.Array, Q0: jax.Array, max_steps: int, spare: int = 0) -> SubspaceIteration:
+def subspace_iteration_last(G: jax.Array, Q0: jax.Array, max_iter: int, spare: int = 0) -> SubspaceIteration:
     """Orthogonal iteration ``Q <- orth(G Q)`` on batch-last ``G (m, m, B)`` from ``Q0 (m, r, B)``.
 
     The error shrinks by ``rho = lambda_{r+1} / lambda_r`` per step, so the error of the new basis is
@@ -192,7 +192,7 @@ def subspace_iteration_last(G: jax.Array, Q0: jax.Array, max_steps: int, spare: 
     last two moves. A series is done when that predicted error ``move^2 / previous move`` is at most
     ``100 eps``, or, once the move is below ``sqrt(eps)``, when the move stops shrinking (the rounding
     floor, which lies above ``100 eps`` when ``lambda_1 / lambda_r`` is large). The loop runs until at
-    most ``spare`` series are not done, or ``max_steps``; in the benchmark, 4-14 steps per Cadzow
+    most ``spare`` series are not done, or ``max_iter``; in the benchmark, 4-14 steps per Cadzow
     iteration when warm-started from the previous one.
 
     Returns:
@@ -204,7 +204,7 @@ def subspace_iteration_last(G: jax.Array, Q0: jax.Array, max_steps: int, spare: 
 
     def cond(c):
         k, _, _, done = c
-        return (k < max_steps) & (jnp.sum(~done) > spare)
+        return (k < max_iter) & (jnp.sum(~done) > spare)
 
     def body(c):
         k, Q, prev, done = c
@@ -244,7 +244,7 @@ def _spare(B: int, r: int) -> int:
 
 @functools.partial(jax.custom_jvp, nondiff_argnums=(2, 3))
 def top_subspace_last(
-    G: jax.Array, Q0: jax.Array, method: str = "subspace", max_steps: int = 100
+    G: jax.Array, Q0: jax.Array, method: str = "subspace", max_iter: int = 100
 ) -> jax.Array:
     """:func:`top_subspace` for batch-last ``G (m, m, B)`` and ``Q0 (m, r, B)``: ``Q (m, r, B)``.
 
@@ -256,14 +256,14 @@ def top_subspace_last(
         return eigh_subspace_last(G, Q0.shape[1])
     if method == "subspace":
         spare = _spare(G.shape[-1], Q0.shape[1])
-        it = subspace_iteration_last(G, Q0, max_steps, spare)
+        it = subspace_iteration_last(G, Q0, max_iter, spare)
         return finish_by_eigh(G, it.Q, it.done, spare)
     raise ValueError(f"method must be 'eigh' or 'subspace', got {method!r}")
 
 
 @top_subspace_last.defjvp
-def _top_subspace_last_jvp(method, max_steps, primals, tangents):
+def _top_subspace_last_jvp(method, max_iter, primals, tangents):
     G, Q0 = primals
     dG, _ = tangents
-    Q = top_subspace_last(G, Q0, method, max_steps)
+    Q = top_subspace_last(G, Q0, method, max_iter)
     return Q, _to_last(_dP_Q(_to_lead(G), _to_lead(dG), _to_lead(Q)))

@@ -24,7 +24,6 @@ point, not on a well-posed optimality condition.
 
 from __future__ import annotations
 
-import enum
 import functools
 from collections.abc import Callable
 from typing import NamedTuple
@@ -33,26 +32,31 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .._status import Status
 from ._kernels import dot_rows, sum_rows_of
 
 __all__ = ["LowRankResult", "LowRankStatus", "iterate"]
 
 
-class LowRankStatus(enum.IntEnum):
-    """Outcome of a low-rank filter, per series (``LowRankResult.status``, ``int32``)."""
+class LowRankStatus(Status):
+    """Outcome of a low-rank filter, per series (``LowRankResult.status``, ``int32``); ``MAX_ITER`` is
+    usable (:func:`jaxctl.raise_if_failed` passes it unless ``strict=True``)."""
 
-    CONVERGED = 0
+    SUCCESS = 0
     MAX_ITER = 1
     NONFINITE = 2
 
-    @property
-    def message(self) -> str:
-        """One-line explanation of the status."""
+    @classmethod
+    def _messages(cls) -> dict[int, str]:
         return {
             0: "converged: the relative change of the last iteration is at most tol",
             1: "max_iter reached before the relative change fell to tol (the result is still usable)",
             2: "the result is not finite (non-finite input not covered by mask?)",
-        }[int(self)]
+        }
+
+    @classmethod
+    def _usable(cls) -> frozenset[int]:
+        return frozenset({1})
 
 
 class LowRankResult(NamedTuple):
@@ -70,20 +74,12 @@ class LowRankResult(NamedTuple):
     rel_change: jax.Array
     status: jax.Array
 
+    status_enum = LowRankStatus
+
     @property
     def converged(self) -> jax.Array:
-        """Boolean per series: ``status == CONVERGED``."""
-        return self.status == LowRankStatus.CONVERGED
-
-    def raise_if_failed(self, allow_max_iter: bool = True) -> LowRankResult:
-        """Raise ``RuntimeError`` (outside ``jit``) if any series is non-finite (or did not converge)."""
-        bad = np.asarray(self.status) == LowRankStatus.NONFINITE
-        if not allow_max_iter:
-            bad |= np.asarray(self.status) == LowRankStatus.MAX_ITER
-        if bad.any():
-            code = LowRankStatus(int(np.asarray(self.status)[bad].flat[0]))
-            raise RuntimeError(f"{int(bad.sum())} series failed: {code.name}: {code.message}")
-        return self
+        """Boolean per series: ``status == SUCCESS``."""
+        return self.status == LowRankStatus.SUCCESS
 
 
 class _Loop(NamedTuple):

@@ -8,10 +8,8 @@ from typing import ClassVar
 import jax
 import jax.numpy as jnp
 
-from .._discretize import c2d
-from .._linearize import linearize
 from .._plant import Plant, StateSpace, pytree_dataclass, static_field
-from .._transfer import fopdt_matrix
+from ..lti import c2d, fopdt_matrix, linearize
 
 __all__ = ["GasSweeteningAbsorber"]
 

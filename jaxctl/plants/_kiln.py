@@ -7,7 +7,7 @@ from typing import ClassVar
 import jax.numpy as jnp
 
 from .._plant import Plant, StateSpace, pytree_dataclass
-from .._transfer import fopdt_matrix
+from ..lti import fopdt_matrix
 
 __all__ = ["KILN_RANGES", "Kiln"]
 

@@ -7,7 +7,7 @@ from typing import ClassVar
 import jax.numpy as jnp
 
 from .._plant import Plant, pytree_dataclass
-from .._transfer import TransferFunction, tf
+from ..lti import TransferFunction, tf
 
 __all__ = ["PMSM"]
 

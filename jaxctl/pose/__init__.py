@@ -11,12 +11,6 @@ from ._camera import focal_from_fov as focal_from_fov
 from ._camera import project as project
 from ._camera import triangulate as triangulate
 from ._camera import zed2 as zed2
-from ._lm import FitStatus as FitStatus
-from ._lm import LMResult as LMResult
-from ._lm import euler_rotation as euler_rotation
-from ._lm import levenberg_marquardt as levenberg_marquardt
-from ._lm import levenberg_marquardt_batch as levenberg_marquardt_batch
-from ._lm import rotation_euler as rotation_euler
 from ._metrics import acceleration_error as acceleration_error
 from ._metrics import bone_length_cv as bone_length_cv
 from ._metrics import mpjpe as mpjpe
@@ -48,6 +42,8 @@ from ._puppet2 import puppet2 as puppet2
 from ._reconstruct import STAGES as STAGES
 from ._reconstruct import Reconstruction as Reconstruction
 from ._reconstruct import reconstruct as reconstruct
+from ._rotation import euler_rotation as euler_rotation
+from ._rotation import rotation_euler as rotation_euler
 from ._skeleton import BODY as BODY
 from ._skeleton import BONES as BONES
 from ._skeleton import JOINT_NAMES as JOINT_NAMES
@@ -69,12 +65,10 @@ __all__ = [
     "BONES",
     "BodyFit",
     "CollectReport",
-    "FitStatus",
     "JOINT_NAMES",
     "Keypoints",
     "LEG_PAIR",
     "LIMBS",
-    "LMResult",
     "LimbFit",
     "Puppet",
     "Puppet1Result",
@@ -99,8 +93,6 @@ __all__ = [
     "focal_from_fov",
     "interpolate_missing",
     "kabsch",
-    "levenberg_marquardt",
-    "levenberg_marquardt_batch",
     "moving_average",
     "mpjpe",
     "project",

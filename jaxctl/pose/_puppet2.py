@@ -17,7 +17,7 @@ rotation is a natural standing pose (Table 1 bends in ``x``; the two differ by a
 ``y``, absorbed by the limb's own rotation). The limb is rotated by its own ``R`` and attached to the
 fitted root joint (eq. 33); its cost is eq. 31 over the middle and end joints.
 
-Solver: :func:`~jaxctl.pose._lm.levenberg_marquardt_batch` with multiplicative rotation updates, over
+Solver: :func:`~jaxctl.solvers.levenberg_marquardt_batch` with multiplicative rotation updates, over
 all frames (and limbs) at once. The paper's ``(alpha, beta, gamma, r)`` is singular at the
 straight limb ``r = 1`` (a frequent optimum under noise): there the spin about the root-end axis is
 undetermined and the bend acts like a polar radius, and Gauss-Newton crawls. The limb is therefore
@@ -38,8 +38,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..solvers import levenberg_marquardt, levenberg_marquardt_batch
 from ._camera import StereoCamera, project, triangulate
-from ._lm import euler_rotation, levenberg_marquardt, levenberg_marquardt_batch
+from ._rotation import euler_rotation
 from ._skeleton import BODY, LIMBS, Puppet, body_model, nose_model, puppet
 
 __all__ = ["BodyFit", "LimbFit", "Puppet2Result", "fit_body", "fit_limbs", "kabsch", "puppet2"]
@@ -54,7 +55,7 @@ class BodyFit(NamedTuple):
     """Rigid-body fit per frame. ``rotation (..., 3, 3)`` and ``shift (..., 3)`` map the model frame to
     the world (eq. 28); ``points (..., 6, 3)`` are the fitted body joints in :data:`BODY` order;
     ``cost`` is half the squared reprojection error (px^2); ``iterations``, ``status``
-    (:class:`~jaxctl.pose.FitStatus`)."""
+    (:class:`~jaxctl.solvers.LeastSquaresStatus`)."""
 
     rotation: jax.Array
     shift: jax.Array
@@ -283,7 +284,7 @@ def fit_limbs(
         p: puppet lengths.
         max_iter: LM iterations per limb.
         hessian_after: from this LM iteration on, try exact-Hessian (damped Newton) steps
-            (:func:`~jaxctl.pose._lm.levenberg_marquardt`); ``None``: Gauss-Newton throughout. The
+            (:func:`~jaxctl.solvers.levenberg_marquardt`); ``None``: Gauss-Newton throughout. The
             residuals stay large at a limb's minimum along its weak depth direction, where
             Gauss-Newton crawls: on 4,000 noisy limbs (``benchmarks/pose.py``) 357 of them stopped
             at 100 iterations while still descending; from iteration 8 all converge (mean 10.3).

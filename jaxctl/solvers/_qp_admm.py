@@ -258,7 +258,7 @@ def admm_solve(P, q, A, l, u, x0, z0, y0, rho0, settings: QPSettings) -> RawSolu
             solved = solved | take
         new = jnp.where(
             solved,
-            int(QPStatus.SOLVED),
+            int(QPStatus.SUCCESS),
             jnp.where(pinf, int(QPStatus.PRIMAL_INFEASIBLE),
                       jnp.where(dinf, int(QPStatus.DUAL_INFEASIBLE), RUNNING)),
         )  # fmt: skip
@@ -328,7 +328,7 @@ def admm_solve(P, q, A, l, u, x0, z0, y0, rho0, settings: QPSettings) -> RawSolu
     x, z, y = st.x, st.z, st.y
     prim, dual, gap = st.prim, st.dual, st.gap
     if s.polish:
-        pol = polish_batch(Ps, qs, As, ls, us, x, z, y, sc, s, st.status == int(QPStatus.SOLVED))
+        pol = polish_batch(Ps, qs, As, ls, us, x, z, y, sc, s, st.status == int(QPStatus.SUCCESS))
         x, z, y, prim, dual, gap = pol
     xu, zu, yu = unscale_iterates(x, z, y, sc)
     # Infeasible members return their certificates (unit infinity norm, unscaled).

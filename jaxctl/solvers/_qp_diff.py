@@ -9,7 +9,7 @@ system ``[[P, A_a'], [A_a, 0]] [w_x; w_y] = [g_x; g_y]`` gives
     dL/du_i = w_y,i (upper-active rows),   dL/dl_i = w_y,i (lower-active rows).
 
 The adjoint system is solved regularised with iterative refinement (``_qp_polish.kkt_solve``), so
-degenerate active sets give finite (least-change) gradients; problems that are not SOLVED /
+degenerate active sets give finite (least-change) gradients; problems that are not SUCCESS /
 SOLVED_INACCURATE get zero gradients. Nothing is computed unless a gradient is requested.
 """
 
@@ -36,7 +36,7 @@ def _adjoint(P, A, l, u, x, y, status, gx, gy, gz):
     gx = gx + A.T @ gz  # z = A x at a solution
     wx, wy = kkt_solve(P, A, act, gx, gy, delta, refine=5)
     ya = jnp.where(act, y, 0.0)
-    ok = (status == int(QPStatus.SOLVED)) | (status == int(QPStatus.SOLVED_INACCURATE))
+    ok = (status == int(QPStatus.SUCCESS)) | (status == int(QPStatus.SOLVED_INACCURATE))
     ok = ok & jnp.all(jnp.isfinite(wx)) & jnp.all(jnp.isfinite(wy))
 
     def mask(v):

@@ -76,7 +76,7 @@ def polish_batch(P, q, A, l, u, x, z, y, scaling: Scaling, settings, mask):
         P, A: scaled shared matrices; q ``(B, n)``, l, u, z, y ``(B, m)``, x ``(B, n)`` scaled.
         scaling: the :class:`Scaling` of the batch.
         settings: :class:`QPSettings` (``polish_delta``, ``polish_refine_iter``).
-        mask: ``(B,)`` members to try (those SOLVED).
+        mask: ``(B,)`` members to try (those solved).
 
     Returns:
         ``(x, z, y, prim, dual, gap)``: scaled iterates and unscaled residuals of the kept ones.

@@ -12,20 +12,21 @@ equality rows written as ``l[i] == u[i]``.
 
 from __future__ import annotations
 
-import enum
 from typing import NamedTuple
 
 import jax
 
+from .._status import Status
 
-class QPStatus(enum.IntEnum):
+
+class QPStatus(Status):
     """Integer status of :func:`solve_qp`, stored as an ``int32`` array in :class:`QPSolution`.
 
-    Use ``QPStatus(int(solution.status)).message`` for a human-readable explanation, or
-    :func:`raise_if_failed` outside ``jit``.
+    ``QPStatus(int(solution.status)).message`` explains a code; :func:`jaxctl.raise_if_failed` raises on
+    a failure outside ``jit`` (``SOLVED_INACCURATE`` passes unless ``strict=True``).
     """
 
-    SOLVED = 0
+    SUCCESS = 0
     SOLVED_INACCURATE = 1
     MAX_ITER = 2
     PRIMAL_INFEASIBLE = 3
@@ -34,38 +35,29 @@ class QPStatus(enum.IntEnum):
     DUAL_INFEASIBLE_INACCURATE = 6
     NUMERICAL_ERROR = 7
 
-    @property
-    def message(self) -> str:
-        """One-line explanation of the status."""
-        return _MESSAGES[self]
+    @classmethod
+    def _messages(cls) -> dict[int, str]:
+        return _MESSAGES
+
+    @classmethod
+    def _usable(cls) -> frozenset[int]:
+        return frozenset({1})
 
     @property
     def is_solved(self) -> bool:
-        """Whether the status is SOLVED or SOLVED_INACCURATE."""
-        return self in (QPStatus.SOLVED, QPStatus.SOLVED_INACCURATE)
+        """Whether the status is SUCCESS or SOLVED_INACCURATE."""
+        return self.usable
 
 
 _MESSAGES = {
-    QPStatus.SOLVED: "Solved to the requested tolerances (eps_abs, eps_rel).",
-    QPStatus.SOLVED_INACCURATE: (
-        "max_iter reached; the iterate meets the termination test only with tolerances 10x looser."
-    ),
-    QPStatus.MAX_ITER: "max_iter reached without meeting the termination test.",
-    QPStatus.PRIMAL_INFEASIBLE: (
-        "The problem is primal infeasible; `y` holds the certificate (A'y = 0, support < 0)."
-    ),
-    QPStatus.DUAL_INFEASIBLE: (
-        "The problem is dual infeasible (unbounded below); `x` holds the certificate direction."
-    ),
-    QPStatus.PRIMAL_INFEASIBLE_INACCURATE: (
-        "max_iter reached; primal infeasibility detected only with 10x looser tolerances."
-    ),
-    QPStatus.DUAL_INFEASIBLE_INACCURATE: (
-        "max_iter reached; dual infeasibility detected only with 10x looser tolerances."
-    ),
-    QPStatus.NUMERICAL_ERROR: (
-        "A non-finite value appeared in the iterates; the last finite iterate is returned."
-    ),
+    0: "Solved to the requested tolerances (eps_abs, eps_rel).",
+    1: "max_iter reached; the iterate meets the termination test only with tolerances 10x looser.",
+    2: "max_iter reached without meeting the termination test.",
+    3: "The problem is primal infeasible; `y` holds the certificate (A'y = 0, support < 0).",
+    4: "The problem is dual infeasible (unbounded below); `x` holds the certificate direction.",
+    5: "max_iter reached; primal infeasibility detected only with 10x looser tolerances.",
+    6: "max_iter reached; dual infeasibility detected only with 10x looser tolerances.",
+    7: "A non-finite value appeared in the iterates; the last finite iterate is returned.",
 }
 
 #: Internal marker of a problem whose iterations still run (never returned).
@@ -144,7 +136,7 @@ class QPSettings(NamedTuple):
             termination test. Reaches tight tolerances in far fewer iterations once the active
             set is identified; costs one small factorisation per problem and check (on the
             shared-batch path one ``min(m, n)``-sized Cholesky; problems with more active rows
-            than that are not polished). The status stays an honest SOLVED: the polished point
+            than that are not polished). The status stays an honest SUCCESS: the polished point
             meets the same test as an ADMM iterate.
         shared_batch: under ``jax.vmap`` with unbatched ``P`` and ``A``, solve the batch with one
             scaling, one factorisation and a batch-shared rho (matrix-matrix iterations). If
@@ -216,26 +208,4 @@ class QPSolution(NamedTuple):
     objective: jax.Array
     rho: jax.Array
 
-
-def raise_if_failed(solution: QPSolution, allow_inaccurate: bool = True) -> QPSolution:
-    """Raise ``RuntimeError`` unless every status in ``solution`` is a success (outside jit).
-
-    Args:
-        solution: a (possibly batched) :class:`QPSolution` with concrete arrays.
-        allow_inaccurate: also accept SOLVED_INACCURATE.
-
-    Returns:
-        ``solution`` unchanged.
-    """
-    import numpy as np
-
-    codes = np.atleast_1d(np.asarray(solution.status))
-    ok = {int(QPStatus.SOLVED)} | ({int(QPStatus.SOLVED_INACCURATE)} if allow_inaccurate else set())
-    bad = [int(c) for c in codes if int(c) not in ok]
-    if bad:
-        first = QPStatus(bad[0])
-        raise RuntimeError(
-            f"solve_qp failed for {len(bad)} of {codes.size} problems; first status "
-            f"{first.name}: {first.message}"
-        )
-    return solution
+    status_enum = QPStatus

@@ -18,12 +18,12 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import metrics, signals
-from .._lqr import lqr
+from .._internal.report import format_table
 from .._plant import state_space
-from .._report import format_table
 from .._simulate import simulate
 from .._sweep import sweep
 from ..controllers import pid, state_feedback
+from ..lti import lqr
 
 M1, M2, SPRING, DAMPER, FRICTION = 1.0, 0.5, 40.0, 0.2, 0.5
 U_MAX, D_MAX, BANDWIDTH = 5.0, 1.0, 5.0

@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from .._report import format_table
+from .._internal.report import format_table
 from ..filters import sarf
 from ..pose import (
     STAGES,

@@ -7,7 +7,6 @@ import pytest
 from helpers import TraceCounter, central_difference
 
 import jaxctl
-from jaxctl._lqr import dlqe, dlqr
 from jaxctl.controllers._kalman import (
     KalmanState,
     LQGState,
@@ -17,6 +16,7 @@ from jaxctl.controllers._kalman import (
     kalman_update,
     lqg,
 )
+from jaxctl.lti import dlqe, dlqr
 
 A = np.array([[1.0, 0.1, 0.0], [0.0, 1.0, 0.1], [-0.05, 0.0, 0.98]])
 B = np.array([[0.0], [0.005], [0.1]])

@@ -57,7 +57,7 @@ def test_unconstrained_first_move_is_lqr():
     for x0 in rng.normal(size=(3, 3)):
         state = ctrl.init(jnp.asarray(x0), jnp.asarray(r))
         u, state = ctrl.step(state, jnp.asarray(x0), jnp.asarray(r), 0.0)
-        assert int(state.solution.status) == QPStatus.SOLVED
+        assert int(state.solution.status) == QPStatus.SUCCESS
         np.testing.assert_allclose(u, -K @ (x0 - r), atol=1e-6)
 
 
@@ -72,7 +72,7 @@ def test_closed_loop_moves_equal_clarabel():
     x0 = jnp.asarray(X_MIN + np.array([18.0, 2.0, 1.0, 19.0]))
     traj = _closed_loop(x0)
     status = np.asarray(traj.controller_state.solution.status)
-    assert np.all(status == QPStatus.SOLVED)
+    assert np.all(status == QPStatus.SUCCESS)
     assert np.any(np.abs(np.asarray(traj.u)) >= U_MAX - 1e-9)  # the input bounds are active
     for xk, uk in zip(np.asarray(traj.x), np.asarray(traj.u), strict=True):
         prob = [np.asarray(v) for v in mpc.qp(jnp.asarray(xk), jnp.zeros(4))]

@@ -29,7 +29,7 @@ def snr_db(est, clean):
 def test_exact_recovery_of_damped_sinusoids():
     out = hankel_lowrank(CLEAN, 12, 4, max_iter=15, tol=1e-12)
     np.testing.assert_allclose(out.x, CLEAN, atol=1e-10)
-    assert int(out.status) == LowRankStatus.CONVERGED and bool(out.converged)
+    assert int(out.status) == LowRankStatus.SUCCESS and bool(out.converged)
     expo = 2.0 * np.exp(-0.05 * np.arange(50))
     np.testing.assert_allclose(hankel_lowrank(expo, 12, 1, max_iter=15).x, expo, atol=1e-10)
 

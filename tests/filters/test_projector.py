@@ -42,7 +42,7 @@ def test_warm_started_iteration_finds_the_eigh_subspace(r):
 
 def test_stops_at_the_rounding_floor_when_lambda1_over_lambdar_is_large():
     # lambda_1 / lambda_2 = 1e6: the per-step rounding of the second direction (~eps * 1e6) stays above
-    # the 100 eps move tolerance, so only the stagnation rule ends the loop before max_steps
+    # the 100 eps move tolerance, so only the stagnation rule ends the loop before max_iter
     lam = np.array([1e8, 1e2, 1.0, 0.5, 0.2, 0.1])
     G, V = spd_batch([lam, lam])
     exact = np.moveaxis(V[..., :2], 0, -1)
@@ -78,7 +78,7 @@ def test_slow_series_are_handed_to_lapack():
     assert int(it.steps) < 20 and np.asarray(it.done).tolist() == [True, False, True, True]
     Q = _projector.finish_by_eigh(G, it.Q, it.done, spare=1)
     np.testing.assert_allclose(projector(np.asarray(Q)), projector(exact), atol=1e-12)
-    # without a spare the loop runs to max_steps and the slow series is still off
+    # without a spare the loop runs to max_iter and the slow series is still off
     it0 = _projector.subspace_iteration_last(G, Q0, 100)
     assert int(it0.steps) == 100 and not bool(it0.done[1])
     assert np.abs(projector(np.asarray(it0.Q))[1] - projector(exact)[1]).max() > 1e-6

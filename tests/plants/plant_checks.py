@@ -11,7 +11,7 @@ import numpy as np
 from helpers import central_difference
 
 import jaxctl
-from jaxctl._linearize import linearize
+from jaxctl.lti import linearize
 
 
 def _with(plant, name, value):

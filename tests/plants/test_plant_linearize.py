@@ -9,7 +9,7 @@ import pytest
 from helpers import TraceCounter
 
 import jaxctl
-from jaxctl._linearize import linearize
+from jaxctl.lti import linearize
 from jaxctl.plants import FourTank
 
 

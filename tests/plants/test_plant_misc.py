@@ -6,7 +6,7 @@ import numpy as np
 from plant_checks import check_equilibrium_holds, check_jit_vmap_grad, check_linearize_fd
 
 import jaxctl
-from jaxctl._linearize import linearize
+from jaxctl.lti import linearize
 from jaxctl.plants import (
     KILN_RANGES,
     PLASMA_U_MAX,

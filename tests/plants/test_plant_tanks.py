@@ -7,7 +7,7 @@ from plant_checks import check_equilibrium_holds, check_jit_vmap_grad, check_lin
 from scipy.linalg import expm
 
 import jaxctl
-from jaxctl._linearize import linearize
+from jaxctl.lti import linearize
 from jaxctl.plants import FlotationTanks, FourRoomBuilding, FourTank
 
 V3 = jnp.array([3.0, 3.0])

@@ -1,11 +1,12 @@
-"""Implicit derivatives of the puppet fits (jaxctl.pose._lm) against central finite differences."""
+"""Implicit derivatives of the puppet fits (jaxctl.solvers.levenberg_marquardt) vs central differences."""
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxctl.pose import fit_body, fit_limbs, levenberg_marquardt, puppet, walker, zed2
+from jaxctl.pose import fit_body, fit_limbs, puppet, walker, zed2
+from jaxctl.solvers import levenberg_marquardt
 
 CAM = zed2()
 T = np.linspace(0.0, 2.0, 9)
@@ -134,7 +135,7 @@ def test_fit_cost_gradient_in_limb_length_is_the_envelope():
 def test_lm_batch_equals_vmap_and_hessian_option():
     """The batch driver (chunks of 4, padded) gives each problem its own loop's iterates; the exact
     Hessian option reaches the same minimum in fewer iterations."""
-    from jaxctl.pose import levenberg_marquardt_batch
+    from jaxctl.solvers import levenberg_marquardt_batch
 
     rng = np.random.default_rng(1)
     a = rng.uniform(0.5, 3.0, 10)

@@ -7,7 +7,6 @@ from scipy.optimize import least_squares
 
 from jaxctl.pose import (
     BODY,
-    FitStatus,
     body_model,
     euler_rotation,
     fit_body,
@@ -19,6 +18,7 @@ from jaxctl.pose import (
     walker,
     zed2,
 )
+from jaxctl.solvers import LeastSquaresStatus
 
 CAM = zed2()
 F, B, CU, CV = float(CAM.f), 0.12, float(CAM.cu), float(CAM.cv)
@@ -46,8 +46,8 @@ def test_noiseless_recovers_ground_truth():
     idx = np.arange(0, 210, 7)  # going, turning and returning frames
     out = puppet2(CAM, w.clean_left[idx], w.clean_right[idx])
     np.testing.assert_allclose(out.points, w.joints[idx], atol=1e-8)
-    assert np.all(np.asarray(out.body.status) == FitStatus.CONVERGED)
-    assert np.all(np.asarray(out.limbs.status) == FitStatus.CONVERGED)
+    assert np.all(np.asarray(out.body.status) == LeastSquaresStatus.SUCCESS)
+    assert np.all(np.asarray(out.limbs.status) == LeastSquaresStatus.SUCCESS)
     assert not bool(out.flipped.any())
     r = np.asarray(out.limbs.r)
     assert np.all((r > 0) & (r <= 1))
@@ -73,7 +73,7 @@ def test_noisy_body_cost_matches_scipy():
     for k in range(len(idx)):
         ref = _scipy_body(ol[k], orr[k], np.asarray(R0[k]), np.asarray(s0[k]), model)
         assert float(fit.cost[k]) <= ref * (1 + 1e-6) + 1e-9
-    assert np.all(np.asarray(fit.status) == FitStatus.CONVERGED)
+    assert np.all(np.asarray(fit.status) == LeastSquaresStatus.SUCCESS)
 
 
 def test_noisy_limbs_cost_matches_scipy():
@@ -121,8 +121,11 @@ def test_jit_batch_shapes_and_nonfinite_status():
     bad = w.uv_left.copy()
     bad[0, 8] = np.nan
     fit = fit_body(CAM, bad, w.uv_right)
-    assert int(fit.status[0]) == FitStatus.NONFINITE and int(fit.status[1]) == FitStatus.CONVERGED
-    assert "non-finite" in FitStatus(2).message
+    assert (
+        int(fit.status[0]) == LeastSquaresStatus.NONFINITE
+        and int(fit.status[1]) == LeastSquaresStatus.SUCCESS
+    )
+    assert "non-finite" in LeastSquaresStatus(2).message
     with pytest.raises(ValueError, match="15, 2"):
         puppet2(CAM, w.uv_left[:, :14], w.uv_right[:, :14])
 
@@ -134,7 +137,9 @@ def test_float32_fits_converge_and_match_float64():
     assert r32.points.dtype == jnp.float32 and r32.body.cost.dtype == jnp.float32
     p32 = np.asarray(r32.points, float)
     assert np.abs(p32 - np.asarray(r64.points)).max() < 1e-2  # metres; float32 fits stop at ~3e-3 cosine
-    converged = np.concatenate([np.ravel(r32.body.status), np.ravel(r32.limbs.status)]) == FitStatus.CONVERGED
+    converged = (
+        np.concatenate([np.ravel(r32.body.status), np.ravel(r32.limbs.status)]) == LeastSquaresStatus.SUCCESS
+    )
     assert converged.mean() > 0.95
     err32 = np.linalg.norm(p32 - w.joints, axis=-1).mean()
     err64 = np.linalg.norm(np.asarray(r64.points) - w.joints, axis=-1).mean()
@@ -152,7 +157,7 @@ def test_limbs_exact_hessian_default_converges_where_gauss_newton_crawls():
     roots = body.points[:, ROOT_ROWS]
     new = fit_limbs(CAM, w.uv_left, w.uv_right, roots)
     gn = fit_limbs(CAM, w.uv_left, w.uv_right, roots, hessian_after=None)
-    assert np.all(np.asarray(new.status) == FitStatus.CONVERGED)
-    assert np.any(np.asarray(gn.status) == FitStatus.MAX_ITER)
+    assert np.all(np.asarray(new.status) == LeastSquaresStatus.SUCCESS)
+    assert np.any(np.asarray(gn.status) == LeastSquaresStatus.MAX_ITER)
     assert float(jnp.sum(new.cost)) < float(jnp.sum(gn.cost))
     assert float(jnp.max(new.cost - gn.cost)) <= 1e-6 * float(jnp.max(gn.cost))

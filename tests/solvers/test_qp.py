@@ -10,7 +10,8 @@ import pytest
 from hypothesis import given, settings
 from qp_data import clarabel_solve
 
-from jaxctl.solvers import QPProblem, QPSettings, QPSolution, QPStatus, raise_if_failed, solve_qp
+from jaxctl import raise_if_failed
+from jaxctl.solvers import QPProblem, QPSettings, QPSolution, QPStatus, solve_qp
 from jaxctl.solvers._qp_solve import _jitted
 
 TIGHT = QPSettings(eps_abs=1e-9, eps_rel=1e-9, max_iter=20000)
@@ -36,7 +37,7 @@ def random_qp(seed, n=6, m=9, eq=1, psd_rank=None):
 def test_box_qp_analytic():
     prob = QPProblem(np.eye(2), np.array([1.0, -1.0]), np.eye(2), np.zeros(2), np.ones(2))
     sol = solve_qp(prob, TIGHT)
-    assert int(sol.status) == QPStatus.SOLVED
+    assert int(sol.status) == QPStatus.SUCCESS
     np.testing.assert_allclose(sol.x, [0.0, 1.0], atol=1e-8)
     np.testing.assert_allclose(sol.y, [-1.0, 0.0], atol=1e-7)
     np.testing.assert_allclose(sol.objective, -0.5, atol=1e-8)
@@ -50,7 +51,7 @@ def test_random_qps_match_clarabel(seed, degenerate):
     x_ref, _, status_ref, obj_ref = clarabel_solve(*prob)
     assert status_ref == "Solved"
     sol = solve_qp(prob, TIGHT)
-    assert int(sol.status) == QPStatus.SOLVED
+    assert int(sol.status) == QPStatus.SUCCESS
     x = np.asarray(sol.x)
     _, _, A, l, u = prob
     assert np.all(A @ x >= l - 1e-7) and np.all(A @ x <= u + 1e-7)
@@ -66,7 +67,7 @@ def test_float32_iterations_single_problem(seed):
     _, _, status_ref, obj_ref = clarabel_solve(*prob)
     assert status_ref == "Solved"
     sol = solve_qp(prob, TIGHT._replace(float32_iterations=100))
-    assert int(sol.status) == QPStatus.SOLVED and int(sol.iterations) > 100
+    assert int(sol.status) == QPStatus.SUCCESS and int(sol.iterations) > 100
     assert abs(float(sol.objective) - obj_ref) <= 1e-7 * max(1.0, abs(obj_ref))
     np.testing.assert_allclose(sol.x, solve_qp(prob, TIGHT).x, atol=1e-6)
 
@@ -78,7 +79,7 @@ def test_first_check_single_problem():
     assert status_ref == "Solved"
     sol = solve_qp(prob, TIGHT._replace(first_check=40))
     its = int(sol.iterations)
-    assert int(sol.status) == QPStatus.SOLVED and its >= 40 and (its - 40) % TIGHT.check_interval == 0
+    assert int(sol.status) == QPStatus.SUCCESS and its >= 40 and (its - 40) % TIGHT.check_interval == 0
     assert abs(float(sol.objective) - obj_ref) <= 1e-7 * max(1.0, abs(obj_ref))
 
 
@@ -88,7 +89,7 @@ def test_unconstrained_and_equality_only():
     P = M @ M.T + np.eye(4)
     q = rng.standard_normal(4)
     sol = solve_qp(QPProblem(P, q, np.zeros((0, 4)), np.zeros(0), np.zeros(0)), TIGHT)
-    assert int(sol.status) == QPStatus.SOLVED
+    assert int(sol.status) == QPStatus.SUCCESS
     np.testing.assert_allclose(sol.x, -np.linalg.solve(P, q), atol=1e-7)
     A = rng.standard_normal((2, 4))
     b = rng.standard_normal(2)
@@ -132,7 +133,7 @@ def test_warm_start_cuts_iterations():
     prob2 = prob._replace(q=prob.q + 1e-3 * rng.standard_normal(8))
     cold = solve_qp(prob2, s)
     warm = solve_qp(prob2, s, init=sol)
-    assert int(warm.status) == int(cold.status) == QPStatus.SOLVED
+    assert int(warm.status) == int(cold.status) == QPStatus.SUCCESS
     assert int(warm.iterations) < int(cold.iterations)
     np.testing.assert_allclose(warm.x, cold.x, atol=1e-5)
 
@@ -159,7 +160,7 @@ def test_vmap_shared_matrices_equals_loop(shared_batch):
     )
     for i, p in enumerate(probs):
         ref = solve_qp(p, s)
-        assert int(batched.status[i]) == int(ref.status) == QPStatus.SOLVED
+        assert int(batched.status[i]) == int(ref.status) == QPStatus.SUCCESS
         np.testing.assert_allclose(batched.x[i], ref.x, atol=1e-6)
         np.testing.assert_allclose(batched.objective[i], ref.objective, rtol=1e-7, atol=1e-8)
         if not shared_batch:  # the same computation, member by member
@@ -194,7 +195,7 @@ def test_float32():
     prob = QPProblem(*(np.asarray(v, np.float32) for v in random_qp(8)))
     sol = solve_qp(prob, QPSettings(eps_abs=1e-4, eps_rel=1e-4))
     assert sol.x.dtype == jnp.float32
-    assert int(sol.status) == QPStatus.SOLVED
+    assert int(sol.status) == QPStatus.SUCCESS
     x_ref, _, _, _ = clarabel_solve(*(np.asarray(v, np.float64) for v in prob))
     np.testing.assert_allclose(sol.x, x_ref, atol=5e-3)
 
@@ -205,7 +206,7 @@ def test_polish_reaches_high_accuracy():
     for s, ok in ((QPSettings(), False), (QPSettings(eps_abs=1e-5, eps_rel=1e-5), True)):
         plain = solve_qp(prob, s)
         polished = solve_qp(prob, s._replace(polish=True))
-        assert int(polished.status) == QPStatus.SOLVED
+        assert int(polished.status) == QPStatus.SUCCESS
         err_plain = np.abs(np.asarray(plain.x) - x_ref).max()
         err_pol = np.abs(np.asarray(polished.x) - x_ref).max()
         # at eps 1e-3 the active-set guess is wrong and polishing is (rightly) rejected

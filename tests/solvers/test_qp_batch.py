@@ -42,7 +42,7 @@ def test_reference_refinement_beats_clarabel():
     x_cl = clarabel_solve(P, q[i], A, l[i], u[i])[0]
     s = QPSettings(eps_abs=1e-10, eps_rel=0.0, max_iter=20000)
     sol = solve_qp(QPProblem(P, q[i], A, l[i], u[i]), s)
-    assert int(sol.status) == QPStatus.SOLVED
+    assert int(sol.status) == QPStatus.SUCCESS
     assert np.abs(np.asarray(sol.x) - x_ref[i]).max() < 1e-7
     assert np.abs(np.asarray(sol.x) - x_ref[i]).max() <= np.abs(x_cl - x_ref[i]).max()
 
@@ -53,8 +53,8 @@ def test_inverse_equals_cholesky_on_shared_batch():
     base = QPSettings(eps_abs=1e-8, eps_rel=1e-8)
     inv = _vsolve(base._replace(kkt_solver="inverse"), P, A, q[:k], l[:k], u[:k])
     cho = _vsolve(base._replace(kkt_solver="cholesky"), P, A, q[:k], l[:k], u[:k])
-    assert np.all(np.asarray(inv.status) == QPStatus.SOLVED)
-    assert np.all(np.asarray(cho.status) == QPStatus.SOLVED)
+    assert np.all(np.asarray(inv.status) == QPStatus.SUCCESS)
+    assert np.all(np.asarray(cho.status) == QPStatus.SUCCESS)
     np.testing.assert_allclose(inv.x, cho.x, atol=1e-6)
     it_i, it_c = np.asarray(inv.iterations), np.asarray(cho.iterations)
     assert np.abs(it_i - it_c).max() <= 25  # at most one check apart
@@ -65,7 +65,7 @@ def test_four_tank_batch_tight_accuracy():
     (P, A, q, l, u), x_ref = _tank()
     s = QPSettings(eps_abs=1e-7, eps_rel=1e-7, early_polish=True)
     sol = _vsolve(s, P, A, q, l, u)
-    assert np.all(np.asarray(sol.status) == QPStatus.SOLVED)
+    assert np.all(np.asarray(sol.status) == QPStatus.SUCCESS)
     assert np.abs(np.asarray(sol.x) - x_ref).max() <= 1e-5
     # polishing finishes most members long before the ADMM iterate meets eps 1e-7 (~250 its)
     assert np.median(sol.iterations) <= 125
@@ -80,7 +80,7 @@ def test_early_polish_single_problem(seed):
     s = QPSettings(eps_abs=1e-9, eps_rel=1e-9, max_iter=20000)
     plain = solve_qp(prob, s)
     early = solve_qp(prob, s._replace(early_polish=True))
-    assert int(early.status) == QPStatus.SOLVED
+    assert int(early.status) == QPStatus.SUCCESS
     assert int(early.iterations) <= int(plain.iterations)
     np.testing.assert_allclose(early.x, x_ref if refined else plain.x, atol=1e-6)
 
@@ -92,7 +92,7 @@ def test_float32_iterations_keep_float64_accuracy():
     plain = _vsolve(s, P, A, q, l, u)
     mixed = _vsolve(s._replace(float32_iterations=200), P, A, q, l, u)
     assert mixed.x.dtype == np.float64
-    assert np.all(np.asarray(mixed.status) == QPStatus.SOLVED)
+    assert np.all(np.asarray(mixed.status) == QPStatus.SUCCESS)
     assert np.abs(np.asarray(mixed.x) - x_ref).max() <= 1e-8
     assert np.abs(np.asarray(mixed.x) - np.asarray(plain.x)).max() <= 1e-8
     assert np.mean(mixed.iterations) <= np.mean(plain.iterations) + 5.0
@@ -108,7 +108,7 @@ def test_first_check_delays_only_the_first_test():
     late = _vsolve(s._replace(first_check=60), P, A, q, l, u)
     its = np.asarray(late.iterations)
     assert np.any(np.asarray(plain.iterations) < 60)
-    assert np.all(np.asarray(late.status) == QPStatus.SOLVED)
+    assert np.all(np.asarray(late.status) == QPStatus.SUCCESS)
     assert np.all(its >= 60) and np.all((its - 60) % s.check_interval == 0)
     assert np.abs(np.asarray(late.x) - x_ref).max() <= 1e-8
 
@@ -119,7 +119,7 @@ def test_first_check_on_the_plain_vmap_path():
     s = QPSettings(eps_abs=1e-7, eps_rel=1e-7, shared_batch=False, first_check=60)
     sol = _vsolve(s, P, A, q[:8], l[:8], u[:8])
     its = np.asarray(sol.iterations)
-    assert np.all(np.asarray(sol.status) == QPStatus.SOLVED)
+    assert np.all(np.asarray(sol.status) == QPStatus.SUCCESS)
     assert np.all(its >= 60) and np.all((its - 60) % s.check_interval == 0)
     assert np.abs(np.asarray(sol.x) - x_ref[:8]).max() <= 1e-5
 
@@ -128,7 +128,7 @@ def test_first_check_keeps_rho_adaptation():
     # from OSQP's rho = 0.1, the adaptation still finds a smaller rho when the first block is long
     (P, A, q, l, u), x_ref = _tank()
     late = _vsolve(QPSettings(eps_abs=1e-7, eps_rel=1e-7, first_check=60), P, A, q, l, u)
-    assert np.all(np.asarray(late.status) == QPStatus.SOLVED)
+    assert np.all(np.asarray(late.status) == QPStatus.SUCCESS)
     assert float(np.asarray(late.rho).max()) < 0.05
     assert np.abs(np.asarray(late.x) - x_ref).max() <= 1e-5
 
@@ -140,7 +140,7 @@ def test_float32_iterations_hand_over_to_float64():
     s = QPSettings(eps_abs=1e-9, eps_rel=0.0, max_iter=20000, rho=0.003)
     plain = _vsolve(s, P, A, q[:k], l[:k], u[:k])
     mixed = _vsolve(s._replace(float32_iterations=50), P, A, q[:k], l[:k], u[:k])
-    assert np.all(np.asarray(mixed.status) == QPStatus.SOLVED)
+    assert np.all(np.asarray(mixed.status) == QPStatus.SUCCESS)
     assert np.all(np.asarray(mixed.iterations) > 50)
     assert np.all(np.asarray(mixed.dual_residual) <= 1e-9)
     np.testing.assert_allclose(mixed.x, plain.x, atol=1e-7)

@@ -24,7 +24,7 @@ def _fd(prob, w, v, direction, h=1e-6):
 def test_grad_matches_finite_differences():
     prob = QPProblem(*map(jnp.asarray, random_qp(11, n=5, m=8)))
     sol = solve_qp(prob, S)
-    assert int(sol.status) == QPStatus.SOLVED
+    assert int(sol.status) == QPStatus.SUCCESS
     n, m = 5, 8
     rng = np.random.default_rng(0)
     w, v = jnp.asarray(rng.standard_normal(n)), jnp.asarray(rng.standard_normal(m))

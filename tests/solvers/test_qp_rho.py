@@ -40,7 +40,7 @@ def test_rho_estimate_solves_to_clarabel(seed):
     x_ref, _, status, _ = clarabel_solve(*prob)
     assert status == "Solved"
     sol = solve_qp(prob, EST)
-    assert int(sol.status) == QPStatus.SOLVED
+    assert int(sol.status) == QPStatus.SUCCESS
     np.testing.assert_allclose(sol.x, x_ref, atol=1e-5)
     # jit == eager (solve_qp jits internally; call the traced function under an outer jit too)
     sol_j = jax.jit(lambda p: solve_qp(p, EST))(QPProblem(*map(jnp.asarray, prob)))
@@ -65,7 +65,7 @@ def test_rho_estimate_cuts_four_tank_iterations_and_vmap_equals_loop():
     base = jax.vmap(lambda p: solve_qp(p, s), in_axes=(QPProblem(None, 0, None, 0, 0),))(prob)
     est_s = s._replace(rho_estimate=True)
     est = jax.vmap(lambda p: solve_qp(p, est_s), in_axes=(QPProblem(None, 0, None, 0, 0),))(prob)
-    assert np.all(np.asarray(est.status) == QPStatus.SOLVED)
+    assert np.all(np.asarray(est.status) == QPStatus.SUCCESS)
     np.testing.assert_allclose(est.x, base.x, atol=1e-6)
     # the batch starts at the estimate (~0.005 here) instead of 0.1: fewer iterations
     assert np.mean(est.iterations) < np.mean(base.iterations)

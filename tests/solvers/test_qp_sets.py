@@ -37,7 +37,7 @@ def test_mpc_set_matches_clarabel(f32_its):
         for i, (name, prob) in enumerate(members):
             _, _, status_ref, obj_ref = clarabel_solve(*prob)
             assert status_ref == "Solved", name
-            assert int(sol.status[i]) == QPStatus.SOLVED, name
+            assert int(sol.status[i]) == QPStatus.SUCCESS, name
             err = abs(float(sol.objective[i]) - obj_ref) / max(1.0, abs(obj_ref))
             assert err <= 1e-6, (name, err)
 
@@ -55,7 +55,7 @@ def test_maros_meszaros_solves_at_least_as_many_as_osqp():
         P, q, A, l, u, _ = load_mm(f)
         _, _, st_osqp, _ = osqp_solve(P, q, A, l, u, eps_abs=1e-6, eps_rel=1e-6, max_iter=4000)
         sol = solve_qp(QPProblem(P, q, A, l, u), s)
-        ok = int(sol.status) == QPStatus.SOLVED
+        ok = int(sol.status) == QPStatus.SUCCESS
         n_osqp += st_osqp == "solved"
         n_jax += ok
         if ok:
@@ -76,6 +76,6 @@ def test_float32_rounding_does_not_steer_rho():
     s = QPSettings(eps_abs=1e-9, eps_rel=0.0, max_iter=20000)
     plain = solve_qp(prob, s)
     mixed = solve_qp(prob, s._replace(float32_iterations=200))
-    assert int(plain.status) == int(mixed.status) == QPStatus.SOLVED
+    assert int(plain.status) == int(mixed.status) == QPStatus.SUCCESS
     assert int(mixed.iterations) <= int(plain.iterations) + 250  # the budget and one block
     np.testing.assert_allclose(float(mixed.rho), float(plain.rho), rtol=0.5)

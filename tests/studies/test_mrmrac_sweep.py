@@ -1,5 +1,5 @@
-"""Parts of the MR-MRAC sweep and tuning (jaxctl.studies.mrmrac_sweep, mrmrac_tuning) and of Section 4.2
-(mrmrac_sec42) that need no long simulation; the sweep, the tuning and Figs. 5-6 themselves run in
+"""Parts of the MR-MRAC sweep and tuning (jaxctl.studies.mrmrac.sweep, .tuning) and of Section 4.2
+(.sec42) that need no long simulation; the sweep, the tuning and Figs. 5-6 themselves run in
 tests/studies/test_mrmrac.py's reduced study run."""
 
 import jax
@@ -9,9 +9,9 @@ import pytest
 
 from jaxctl import signals
 from jaxctl.studies import mrmrac as M
-from jaxctl.studies import mrmrac_sec42 as F
-from jaxctl.studies import mrmrac_sweep as S
-from jaxctl.studies import mrmrac_tuning as T
+from jaxctl.studies.mrmrac import sec42 as F
+from jaxctl.studies.mrmrac import sweep as S
+from jaxctl.studies.mrmrac import tuning as T
 
 
 def test_scenario_zero_is_the_fig4_step():

@@ -24,9 +24,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .. import metrics, signals
-from ..plants import PLASMA_U_MAX, PLASMA_U_MIN
-from . import mrmrac as M
+from ... import metrics, signals
+from ...plants import PLASMA_U_MAX, PLASMA_U_MIN
+from . import common as M
 
 __all__ = ["osc_energy", "plot_sec42", "run_sec42", "sec42_fn"]
 

@@ -4,38 +4,21 @@ Names, signatures and return orders follow python-control (``K, S, E = lqr(A, B,
 ``L, P, E = lqe(A, G, C, QN, RN[, NN])`` and their discrete versions, ``K = place(A, B, p)``). Each
 function also accepts a :class:`jaxctl.StateSpace` as the first argument, like python-control; a discrete
 plant sent to ``lqr``/``lqe`` is routed to ``dlqr``/``dlqe``. Everything is differentiable (the Riccati
-solves implicitly, see :mod:`jaxctl._riccati`) and works under ``jit`` and ``vmap``.
+solves implicitly, see :mod:`jaxctl.lti._riccati`) and works under ``jit`` and ``vmap``.
 """
 
 from __future__ import annotations
-
-from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._matrix_checks import _arr, _concrete, _float_dtype, _mat, _square
-from ._plant import StateSpace
+from .._internal.checks import _arr, _concrete, _float_dtype, _mat, _square
+from .._plant import StateSpace
+from ._results import LQEResult, LQRResult
 from ._riccati import care, dare
 
 __all__ = ["LQEResult", "LQRResult", "ctrb", "dlqe", "dlqr", "lqe", "lqr", "obsv", "place"]
-
-
-class LQRResult(NamedTuple):
-    """``K (m, n)`` gain of ``u = -K x``, ``S (n, n)`` Riccati solution, ``E (n,)`` eig of ``A - B K``."""
-
-    K: jax.Array
-    S: jax.Array
-    E: jax.Array
-
-
-class LQEResult(NamedTuple):
-    """``L (n, p)`` estimator gain, ``P (n, n)`` error covariance, ``E (n,)`` eigenvalues of ``A - L C``."""
-
-    L: jax.Array
-    P: jax.Array
-    E: jax.Array
 
 
 def _split(args, n_mats, name):
@@ -79,8 +62,8 @@ def lqr(*args, check=True) -> LQRResult:
     if dt is not None:
         return dlqr(*args, check=check)
     Q, R, N = _weights("lqr", rest, 2)
-    X, L, G = care(A, B, Q, R, N, check=check)
-    return LQRResult(G, X, L)
+    res = care(A, B, Q, R, N, check=check)
+    return LQRResult(res.G, res.X, res.L, status=res.status)
 
 
 def dlqr(*args, check=True) -> LQRResult:
@@ -96,8 +79,8 @@ def dlqr(*args, check=True) -> LQRResult:
         raise ValueError("dlqr called with a continuous-time StateSpace; use lqr")
     (A, B), rest, _ = _split(args, 2, "dlqr")
     Q, R, N = _weights("dlqr", rest, 2)
-    X, L, G = dare(A, B, Q, R, N, check=check)
-    return LQRResult(G, X, L)
+    res = dare(A, B, Q, R, N, check=check)
+    return LQRResult(res.G, res.X, res.L, status=res.status)
 
 
 def _estimator_args(name, args):
@@ -137,8 +120,8 @@ def lqe(*args, check=True) -> LQEResult:
     if dt is not None:
         return dlqe(*args, check=check)
     A, G, C, Qn, RN, S = _estimator_weights("lqe", A, G, C, rest)
-    P, E, LT = care(A.T, C.T, Qn, RN, S, check=check)
-    return LQEResult(LT.T, P, E)
+    res = care(A.T, C.T, Qn, RN, S, check=check)
+    return LQEResult(res.G.T, res.X, res.L, status=res.status)
 
 
 def dlqe(*args, check=True) -> LQEResult:
@@ -157,8 +140,8 @@ def dlqe(*args, check=True) -> LQEResult:
         raise ValueError("dlqe called with a continuous-time StateSpace; use lqe")
     (A, G, C), rest, _ = _estimator_args("dlqe", args)
     A, G, C, Qn, RN, S = _estimator_weights("dlqe", A, G, C, rest)
-    P, E, LT = dare(A.T, C.T, Qn, RN, S, check=check)
-    return LQEResult(LT.T, P, E)
+    res = dare(A.T, C.T, Qn, RN, S, check=check)
+    return LQEResult(res.G.T, res.X, res.L, status=res.status)
 
 
 def ctrb(A, B):

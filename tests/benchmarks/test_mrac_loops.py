@@ -1,9 +1,9 @@
 import jax
 import jax.numpy as jnp
 import numpy as np
+from mrac_loops import BLOCKS, block_final_states, blocks, continuous_final_state
 
-from jaxctl.studies import mrmrac_sweep as S
-from jaxctl.studies.mrmrac_batch import BLOCKS, block_final_states, blocks, continuous_final_state
+from jaxctl.studies.mrmrac import sweep as S
 
 STEPS = 150
 

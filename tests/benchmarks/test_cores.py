@@ -1,13 +1,9 @@
 """benchmarks/_cores.py: the ``--cores`` option that pins a benchmark run to one CPU core."""
 
 import os
-import sys
-from pathlib import Path
 
+import _cores
 import pytest
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-import _cores  # noqa: E402
 
 
 def test_default_leaves_affinity_alone():

@@ -17,15 +17,14 @@ derivative of the Riccati residual at fixed ``X``; the iteration is never unroll
 
 Failures. ``solve_care``/``solve_dare`` return a :class:`RiccatiSolution` with a ``status``
 (:class:`RiccatiStatus`), iteration count and relative residual; these work inside ``jit``. ``care``/``dare``
-return python-control's ``(X, L, G)`` and, with ``check=True`` (default), raise ``ValueError`` when called on
+return python-control's ``(X, L, G)`` with a ``status`` attribute (:class:`CareResult`, :class:`DareResult`)
+and, with ``check=True`` (default), raise :class:`jaxctl.SolverError` (a ``ValueError``) when called on
 concrete (non-traced) inputs whose solution failed (e.g. an unstabilisable pair). Inside ``jit``/``vmap``/
-``grad`` the check cannot run: a failed solve there returns non-finite or non-stabilising ``X``; call
-``solve_*`` and inspect ``status`` (or :func:`check_riccati` outside jit) to detect it.
+``grad`` nothing can raise: read ``status`` (and :func:`jaxctl.raise_if_failed` outside jit).
 """
 
 from __future__ import annotations
 
-import enum
 from functools import partial
 from typing import NamedTuple
 
@@ -35,8 +34,10 @@ import jax.scipy.linalg as jsl
 import numpy as np
 from jax import lax
 
+from .._internal.checks import _check_symmetric, _concrete, _float_dtype, _input_matrix, _mat, _square, _sym
+from .._status import raise_if_failed
 from ._lyapunov import _stein, _sylvester
-from ._matrix_checks import _check_symmetric, _concrete, _float_dtype, _input_matrix, _mat, _square, _sym
+from ._results import CareResult, DareResult, RiccatiStatus
 
 __all__ = [
     "CareResult",
@@ -44,48 +45,10 @@ __all__ = [
     "RiccatiSolution",
     "RiccatiStatus",
     "care",
-    "check_riccati",
     "dare",
     "solve_care",
     "solve_dare",
 ]
-
-
-class RiccatiStatus(enum.IntEnum):
-    """Outcome of a Riccati solve (``RiccatiSolution.status``)."""
-
-    SUCCESS = 0
-    MAX_STEPS_REACHED = 1
-    NONFINITE = 2
-    NOT_STABILISING = 3
-    INACCURATE = 4
-
-    @property
-    def message(self) -> str:
-        return {
-            0: "success",
-            1: "the iteration did not converge within max_steps",
-            2: "the solution is not finite (is (A, B) stabilisable and R nonsingular?)",
-            3: "the closed loop A - B G is not stable: (A, B) is not stabilisable or (Q, A) has "
-            "modes on the stability boundary that are not detectable",
-            4: "the Riccati residual is large (ill-conditioned problem)",
-        }[int(self)]
-
-
-class CareResult(NamedTuple):
-    """``X (n, n)`` solution, ``L (n,)`` closed-loop eigenvalues of ``A - B G``, ``G (m, n)`` gain."""
-
-    X: jax.Array
-    L: jax.Array
-    G: jax.Array
-
-
-class DareResult(NamedTuple):
-    """``X (n, n)`` solution, ``L (n,)`` closed-loop eigenvalues of ``A - B G``, ``G (m, n)`` gain."""
-
-    X: jax.Array
-    L: jax.Array
-    G: jax.Array
 
 
 class RiccatiSolution(NamedTuple):
@@ -93,7 +56,7 @@ class RiccatiSolution(NamedTuple):
 
     Attributes:
         X: ``(n, n)`` stabilising solution. L: ``(n,)`` complex closed-loop eigenvalues. G: ``(m, n)`` gain.
-        status: int32 scalar, a :class:`RiccatiStatus` value. num_steps: int32 iterations used.
+        status: int32 scalar, a :class:`RiccatiStatus` value. iterations: int32 iterations used.
         residual: relative residual ``||F(X)||_F / sum_i ||F_i||_F`` (``F_i`` the terms of the Riccati
             residual ``F``); ``INACCURATE`` when above ``sqrt(eps)``.
     """
@@ -102,8 +65,10 @@ class RiccatiSolution(NamedTuple):
     L: jax.Array
     G: jax.Array
     status: jax.Array
-    num_steps: jax.Array
+    iterations: jax.Array
     residual: jax.Array
+
+    status_enum = RiccatiStatus
 
 
 def _solve(M, b):
@@ -148,19 +113,19 @@ def _reduce_cross_term(A, B, Q, R, S):
     return A - B @ RiSt, _sym(B @ RiBt), _sym(Q - S @ RiSt)
 
 
-def _iterate(step, state, tol, max_steps):
+def _iterate(step, state, tol, max_iter):
     """The one ``while_loop`` driver: ``step(state) -> (state, err)`` until converged, plus one step.
 
     Converged: ``err <= tol``, or stagnation at rounding level (``err <= sqrt(eps)`` and no longer halving,
     typical of ill-conditioned problems). One more step after convergence polishes the quadratically
-    convergent iterate. Stops early on a non-finite ``err``. Returns ``(state, num_steps, converged)``.
+    convergent iterate. Stops early on a non-finite ``err``. Returns ``(state, iterations, converged)``.
     """
     dtype = jax.tree_util.tree_leaves(state)[0].dtype
     small = float(np.sqrt(jnp.finfo(dtype).eps))
 
     def cond(c):
         _, err, _, k, polished = c
-        return ~polished & (k < max_steps) & ((k == 0) | jnp.isfinite(err))
+        return ~polished & (k < max_iter) & ((k == 0) | jnp.isfinite(err))
 
     def body(c):
         st, err, prev, k, _ = c
@@ -179,7 +144,7 @@ def _rel_change(new, old):
     return jnp.sum(jnp.abs(new - old)) / jnp.maximum(jnp.sum(jnp.abs(new)), tiny)
 
 
-def _care_sign(A, B, Q, R, S, tol, max_steps):
+def _care_sign(A, B, Q, R, S, tol, max_iter):
     """CARE by the scaled Newton iteration for ``sign(H)``, ``H = [[A, -G], [-Q, -A^T]]``.
 
     ``sign(H) [I; X] = -[I; X]`` for the stable invariant subspace, so ``X`` solves the overdetermined
@@ -194,14 +159,14 @@ def _care_sign(A, B, Q, R, S, tol, max_steps):
         Zn = 0.5 * (Z / c + c * jsl.lu_solve(lu, jnp.eye(2 * n, dtype=Z.dtype)))
         return Zn, _rel_change(Zn, Z)
 
-    W, k, ok = _iterate(step, jnp.block([[Ar, -Gm], [-Qr, -Ar.T]]), tol, max_steps)
+    W, k, ok = _iterate(step, jnp.block([[Ar, -Gm], [-Qr, -Ar.T]]), tol, max_iter)
     eye = jnp.eye(n, dtype=A.dtype)
     lhs = jnp.concatenate([W[:n, n:], W[n:, n:] + eye], axis=0)
     rhs = -jnp.concatenate([W[:n, :n] + eye, W[n:, :n]], axis=0)
     return _sym(jnp.linalg.lstsq(lhs, rhs)[0]), k, ok
 
 
-def _dare_sda(A, B, Q, R, S, tol, max_steps):
+def _dare_sda(A, B, Q, R, S, tol, max_iter):
     """DARE by the structured doubling algorithm (``A_k -> 0``, ``H_k -> X`` quadratically)."""
     n = A.shape[0]
     eye = jnp.eye(n, dtype=A.dtype)
@@ -213,7 +178,7 @@ def _dare_sda(A, B, Q, R, S, tol, max_steps):
         Hn = _sym(Hk + Ak.T @ Hk @ V1)
         return (Ak @ V1, _sym(Gk + Ak @ V2 @ Ak.T), Hn), _rel_change(Hn, Hk)
 
-    (_, _, X), k, ok = _iterate(step, _reduce_cross_term(A, B, Q, R, S), tol, max_steps)
+    (_, _, X), k, ok = _iterate(step, _reduce_cross_term(A, B, Q, R, S), tol, max_iter)
     return X, k, ok
 
 
@@ -227,15 +192,15 @@ def _newton_step(discrete, X, A, B, Q, R, S):
 
 
 @partial(jax.custom_jvp, nondiff_argnums=(0, 1, 2))
-def _riccati(discrete, tol, max_steps, A, B, Q, R, S):
+def _riccati(discrete, tol, max_iter, A, B, Q, R, S):
     solver = _dare_sda if discrete else _care_sign
-    X, k, ok = solver(A, B, Q, R, S, tol, max_steps)
+    X, k, ok = solver(A, B, Q, R, S, tol, max_iter)
     return _newton_step(discrete, X, A, B, Q, R, S), k, ok
 
 
 @_riccati.defjvp
-def _riccati_jvp(discrete, tol, max_steps, primals, tangents):
-    X, k, ok = _riccati(discrete, tol, max_steps, *primals)
+def _riccati_jvp(discrete, tol, max_iter, primals, tangents):
+    X, k, ok = _riccati(discrete, tol, max_iter, *primals)
     A, B, Q, R, S = primals
     residual = _dare_residual if discrete else _care_residual
     # dF: derivative of the residual w.r.t. the data at fixed X (linear in the tangents, transposable).
@@ -250,7 +215,7 @@ def _riccati_jvp(discrete, tol, max_steps, primals, tangents):
     return (X, k, ok), (_sym(dX), zero, zero)
 
 
-def _solve_riccati(discrete, A, B, Q, R, S, tol, max_steps):
+def _solve_riccati(discrete, A, B, Q, R, S, tol, max_iter):
     A = _square("A", A)
     n = A.shape[0]
     B = _input_matrix(B, n)
@@ -264,14 +229,14 @@ def _solve_riccati(discrete, A, B, Q, R, S, tol, max_steps):
     _check_symmetric("R", R, positive=True)
     eps = float(jnp.finfo(dtype).eps)
     tol = 100 * n * eps if tol is None else float(tol)
-    return _riccati_solution(bool(discrete), tol, int(max_steps), A, B, Q, R, S)
+    return _riccati_solution(bool(discrete), tol, int(max_iter), A, B, Q, R, S)
 
 
 @partial(jax.jit, static_argnums=(0, 1, 2))
-def _riccati_solution(discrete, tol, max_steps, A, B, Q, R, S):
+def _riccati_solution(discrete, tol, max_iter, A, B, Q, R, S):
     eps = float(jnp.finfo(A.dtype).eps)
     Q, R = _sym(Q), _sym(R)
-    X, k, converged = _riccati(discrete, tol, max_steps, A, B, Q, R, S)
+    X, k, converged = _riccati(discrete, tol, max_iter, A, B, Q, R, S)
     G = (_dare_gain if discrete else _care_gain)(X, A, B, R, S)
     L = jnp.linalg.eigvals(A - B @ G)
     F = (_dare_residual if discrete else _care_residual)(X, A, B, Q, R, S)
@@ -283,46 +248,43 @@ def _riccati_solution(discrete, tol, max_steps, A, B, Q, R, S):
     status = jnp.select(
         [~finite, ~stable, res <= float(np.sqrt(eps)), ~converged],
         [int(RiccatiStatus.NONFINITE), int(RiccatiStatus.NOT_STABILISING)]
-        + [int(RiccatiStatus.SUCCESS), int(RiccatiStatus.MAX_STEPS_REACHED)],
+        + [int(RiccatiStatus.SUCCESS), int(RiccatiStatus.MAX_ITER)],
         int(RiccatiStatus.INACCURATE),
     ).astype(jnp.int32)
     return RiccatiSolution(X, L, G, status, k, jax.lax.stop_gradient(res))
 
 
-def solve_care(A, B, Q, R=None, S=None, *, tol=None, max_steps=100) -> RiccatiSolution:
+def solve_care(A, B, Q, R=None, S=None, *, tol=None, max_iter=100) -> RiccatiSolution:
     """Stabilising solution of ``A^T X + X A - (X B + S) R^{-1} (B^T X + S^T) + Q = 0``, with status.
 
     Args:
         A: ``(n, n)``. B: ``(n, m)``. Q: ``(n, n)`` symmetric. R: ``(m, m)`` symmetric positive definite
             (identity if None). S: ``(n, m)`` cross weight (zero if None).
         tol: relative step tolerance of the sign iteration (default ``100 n eps``).
-        max_steps: iteration cap (static).
+        max_iter: iteration cap (static).
 
     Returns:
-        :class:`RiccatiSolution` ``(X, L, G, status, num_steps, residual)``; works under jit/vmap/grad.
+        :class:`RiccatiSolution` ``(X, L, G, status, iterations, residual)``; works under jit/vmap/grad.
     """
-    return _solve_riccati(False, A, B, Q, R, S, tol, max_steps)
+    return _solve_riccati(False, A, B, Q, R, S, tol, max_iter)
 
 
-def solve_dare(A, B, Q, R=None, S=None, *, tol=None, max_steps=100) -> RiccatiSolution:
+def solve_dare(A, B, Q, R=None, S=None, *, tol=None, max_iter=100) -> RiccatiSolution:
     """Stabilising solution of ``A^T X A - X - (A^T X B + S)(B^T X B + R)^{-1}(B^T X A + S^T) + Q = 0``.
 
     Arguments and result as :func:`solve_care`, with ``G = (B^T X B + R)^{-1}(B^T X A + S^T)``.
     """
-    return _solve_riccati(True, A, B, Q, R, S, tol, max_steps)
+    return _solve_riccati(True, A, B, Q, R, S, tol, max_iter)
 
 
-def check_riccati(solution: RiccatiSolution) -> RiccatiSolution:
-    """Raise ``ValueError`` if a concrete ``solution`` failed; traced solutions pass through unchecked."""
-    status = solution.status
-    if _concrete(status):
-        bad = np.unique(np.asarray(status)[np.asarray(status) != 0])
-        if bad.size:
-            raise ValueError("Riccati solve failed: " + RiccatiStatus(int(bad[0])).message)
-    return solution
+def _checked(result, check: bool):
+    """``result``, after :func:`jaxctl.raise_if_failed` when ``check`` and the status is concrete."""
+    if check and _concrete(result.status):
+        raise_if_failed(result)
+    return result
 
 
-def care(A, B, Q, R=None, S=None, *, check=True, tol=None, max_steps=100) -> CareResult:
+def care(A, B, Q, R=None, S=None, *, check=True, tol=None, max_iter=100) -> CareResult:
     """Continuous algebraic Riccati equation, python-control's ``X, L, G = care(A, B, Q, R, S)``.
 
     Solves ``A^T X + X A - (X B + S) R^{-1} (B^T X + S^T) + Q = 0`` for the stabilising ``X (n, n)``;
@@ -336,20 +298,16 @@ def care(A, B, Q, R=None, S=None, *, check=True, tol=None, max_steps=100) -> Car
         >>> round(float(X[0, 0]), 6)
         1.0
     """
-    sol = solve_care(A, B, Q, R, S, tol=tol, max_steps=max_steps)
-    if check:
-        check_riccati(sol)
-    return CareResult(sol.X, sol.L, sol.G)
+    sol = solve_care(A, B, Q, R, S, tol=tol, max_iter=max_iter)
+    return _checked(CareResult(sol.X, sol.L, sol.G, status=sol.status), check)
 
 
-def dare(A, B, Q, R=None, S=None, *, check=True, tol=None, max_steps=100) -> DareResult:
+def dare(A, B, Q, R=None, S=None, *, check=True, tol=None, max_iter=100) -> DareResult:
     """Discrete algebraic Riccati equation, python-control's ``X, L, G = dare(A, B, Q, R, S)``.
 
     Solves ``A^T X A - X - (A^T X B + S)(B^T X B + R)^{-1}(B^T X A + S^T) + Q = 0``;
     ``G = (B^T X B + R)^{-1}(B^T X A + S^T)`` and ``L`` the eigenvalues of ``A - B G``. ``check`` as in
     :func:`care`. ``R`` defaults to the identity.
     """
-    sol = solve_dare(A, B, Q, R, S, tol=tol, max_steps=max_steps)
-    if check:
-        check_riccati(sol)
-    return DareResult(sol.X, sol.L, sol.G)
+    sol = solve_dare(A, B, Q, R, S, tol=tol, max_iter=max_iter)
+    return _checked(DareResult(sol.X, sol.L, sol.G, status=sol.status), check)

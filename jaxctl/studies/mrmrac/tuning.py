@@ -1,13 +1,13 @@
 """Case study A, part 3: gradient tuning of MR-MRAC (plasma spray) against the dense sweep's best point.
 
 Gradient tuning (:func:`tune`) runs optax's adam on ``theta = (ln gamma, ln sigma, ln lambda)`` against the
-mean cost of :func:`jaxctl.studies.mrmrac_sweep.closed_loop_metrics` over a batch of its scenarios
+mean cost of :func:`jaxctl.studies.mrmrac.sweep.closed_loop_metrics` over a batch of its scenarios
 (``jax.vmap`` inside the loss, ``jax.grad`` through :func:`jaxctl.simulate`), with gradient-norm clipping
 and ``theta`` projected onto :data:`TUNE_BOX` after each step (the box keeps RK4 stable: ``dt * sigma *
 gamma * 1e-8 <= 0.5``).
 
 :func:`run_sweep_and_tuning` is the part of :func:`jaxctl.studies.mrmrac.run` after Figs. 4-6: the dense
-sweep of :mod:`jaxctl.studies.mrmrac_sweep`, its best grid point, the tuned point, their claims, table and
+sweep of :mod:`jaxctl.studies.mrmrac.sweep`, its best grid point, the tuned point, their claims, table and
 plots.
 """
 
@@ -23,14 +23,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .._report import format_table
-from .mrmrac_sweep import (
+from ..._internal.report import format_table
+from .common import require_float64 as _require_float64
+from .sweep import (
     best_grid_point,
     closed_loop_metrics,
     dense_sweep,
     log_theta,
     plot_heatmaps,
-    require_float64,
 )
 
 __all__ = ["TUNE_BOX", "plot_tuning", "run_sweep_and_tuning", "summary_table", "tune"]
@@ -76,7 +76,7 @@ def tune(
 
     import optax
 
-    require_float64()
+    _require_float64()
     vg = _loss_and_grad(float(horizon_ms), float(t_dist_ms), int(seed), int(scenarios))
     lo = np.log([b[0] for b in TUNE_BOX])
     hi = np.log([b[1] for b in TUNE_BOX])

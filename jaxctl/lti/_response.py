@@ -19,8 +19,8 @@ import jax.numpy as jnp
 import numpy as np
 from jax.scipy.linalg import expm
 
+from .._plant import StateSpace
 from ._discretize import c2d_matrices
-from ._plant import StateSpace
 
 __all__ = ["TimeResponse", "forced_response", "impulse_response", "step_response"]
 
@@ -115,7 +115,7 @@ def forced_response(sys: StateSpace, u, x0=None, t=None, *, d=None, hold: str = 
 
     Example:
         >>> import jax.numpy as jnp, jaxctl
-        >>> from jaxctl._response import forced_response
+        >>> from jaxctl.lti import forced_response
         >>> sys = jaxctl.state_space([[0.5]], [[1.0]], dt=1.0)
         >>> forced_response(sys, jnp.ones((3, 1))).y[:, 0].tolist()
         [0.0, 1.0, 1.5]

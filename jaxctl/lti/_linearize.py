@@ -13,7 +13,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._plant import StateSpace
+from .._plant import StateSpace
 
 __all__ = ["linearize"]
 
@@ -72,7 +72,7 @@ def linearize(plant, x, u, d=None, t=0.0) -> StateSpace:
 
     Example:
         >>> import jax.numpy as jnp
-        >>> from jaxctl._linearize import linearize
+        >>> from jaxctl.lti import linearize
         >>> from jaxctl.plants import FourTank
         >>> tank = FourTank()
         >>> x0, u0 = tank.equilibrium(jnp.array([3.0, 3.0]))

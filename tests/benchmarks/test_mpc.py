@@ -1,11 +1,8 @@
 """benchmarks/mpc.py at a tiny size: its NumPy/OSQP closed loop and jaxctl's agree with the reference."""
 
 import json
-import sys
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-import mpc as bench  # noqa: E402
+import mpc as bench
 
 
 def test_closed_loops_agree_with_the_reference(capsys):

@@ -1,4 +1,4 @@
-"""Tests for jaxctl._transfer: tf, tf2ss (SISO/MIMO), ss2tf, fopdt, fopdt_matrix."""
+"""Tests for jaxctl.lti (transfer): tf, tf2ss (SISO/MIMO), ss2tf, fopdt, fopdt_matrix."""
 
 import control
 import jax
@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from jaxctl._plant import state_space
-from jaxctl._transfer import TransferFunction, fopdt, fopdt_matrix, ss2tf, tf, tf2ss
+from jaxctl.lti import TransferFunction, fopdt, fopdt_matrix, ss2tf, tf, tf2ss
 
 
 def freqresp(sys, s):

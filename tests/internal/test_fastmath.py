@@ -2,7 +2,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxctl._fastmath import sin
+from jaxctl._internal.fastmath import sin
 
 
 def test_sin_matches_numpy_to_a_few_eps():

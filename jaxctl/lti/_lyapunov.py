@@ -13,7 +13,7 @@ import jax
 import jax.numpy as jnp
 import jax.scipy.linalg as jsl
 
-from ._matrix_checks import _float_dtype, _mat, _square
+from .._internal.checks import _float_dtype, _mat, _square
 
 __all__ = ["dlyap", "lyap"]
 

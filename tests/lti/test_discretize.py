@@ -1,4 +1,4 @@
-"""Tests for jaxctl._discretize: c2d (zoh, tustin/bilinear + prewarp, euler, backward_diff, mezoh)."""
+"""Tests for jaxctl.lti (discretize): c2d (zoh, tustin/bilinear + prewarp, euler, backward_diff, mezoh)."""
 
 import control
 import jax
@@ -10,8 +10,8 @@ import scipy.signal as sig
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from jaxctl._discretize import c2d, c2d_matrices
 from jaxctl._plant import state_space
+from jaxctl.lti import c2d, c2d_matrices
 
 SCIPY = {"zoh": "zoh", "tustin": "bilinear", "bilinear": "bilinear", "euler": "euler"}
 SCIPY["backward_diff"] = "backward_diff"

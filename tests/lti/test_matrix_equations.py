@@ -10,10 +10,10 @@ from helpers import TraceCounter, central_difference
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+import jaxctl
 from jaxctl import (
     RiccatiStatus,
     care,
-    check_riccati,
     dare,
     dlyap,
     lyap,
@@ -209,7 +209,7 @@ def test_failures_are_reported():
         with pytest.raises(ValueError, match="Riccati"):
             fn(A, B, np.eye(2))
         with pytest.raises(ValueError):
-            check_riccati(sol)
+            jaxctl.raise_if_failed(sol)
         fn(A, B, np.eye(2), check=False)  # no raise
     status = jax.jit(lambda A, B: solve_care(A, B, jnp.eye(2)).status)(A, B)  # reported inside jit
     assert int(status) == RiccatiStatus.NOT_STABILISING

@@ -21,7 +21,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.scipy.linalg import expm
 
-from ._plant import StateSpace
+from .._plant import StateSpace
 
 __all__ = ["DiscreteMatrices", "c2d", "c2d_matrices"]
 
@@ -198,7 +198,7 @@ def c2d(sys: StateSpace, dt, method: str = "zoh", *, prewarp=None, blocks=None) 
 
     Example:
         >>> import jaxctl
-        >>> from jaxctl._discretize import c2d
+        >>> from jaxctl.lti import c2d
         >>> sysd = c2d(jaxctl.state_space([[-1.0]], [[1.0]]), 0.1)
         >>> round(float(sysd.A[0, 0]), 6), sysd.dt
         (0.904837, 0.1)

@@ -9,7 +9,7 @@ import scipy.signal as ss
 from helpers import TraceCounter, central_difference
 
 import jaxctl
-from jaxctl._lqr import ctrb, dlqe, dlqr, lqe, lqr, obsv, place
+from jaxctl.lti import ctrb, dlqe, dlqr, lqe, lqr, obsv, place
 
 RNG = np.random.default_rng(7)
 A = RNG.normal(size=(4, 4))

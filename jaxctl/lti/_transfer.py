@@ -15,7 +15,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._plant import StateSpace, pytree_dataclass, static_field
+from .._plant import StateSpace, pytree_dataclass, static_field
 
 __all__ = ["TransferFunction", "fopdt", "fopdt_matrix", "ss2tf", "tf", "tf2ss"]
 
@@ -160,7 +160,7 @@ def tf2ss(num, den=None) -> StateSpace:
         ValueError: an improper entry, an identically zero denominator, or inconsistent layouts.
 
     Example:
-        >>> from jaxctl._transfer import tf2ss
+        >>> from jaxctl.lti import tf2ss
         >>> sys = tf2ss([1.0, 3.0], [1.0, 3.0, 2.0])
         >>> sys.A.tolist(), sys.C.tolist()
         ([[-3.0, -2.0], [1.0, 0.0]], [[1.0, 3.0]])
@@ -285,7 +285,7 @@ def fopdt_matrix(gains, time_constants, dead_times, dt: float, *, n_d: int = 0) 
         Discrete :class:`StateSpace` with ``n_x = p m + sum_j L_j``, ``n_u = m - n_d``, ``n_y = p``.
 
     Example (the gas-sweetening absorber of case study G, time in minutes):
-        >>> from jaxctl._transfer import fopdt_matrix
+        >>> from jaxctl.lti import fopdt_matrix
         >>> K = [[-2.5957, -0.0053], [-1.445, 0.00175]]
         >>> sys = fopdt_matrix(K, [[12.0, 6.0], [12.0, 30.0]], [[6.0, 3.0], [6.0, 3.0]], dt=1.0)
         >>> sys.n_x, sys.n_u, sys.n_y

@@ -1,4 +1,4 @@
-"""Tests for jaxctl._response: forced, step and impulse responses (time-major) vs python-control/scipy."""
+"""Tests for jaxctl.lti responses: forced, step and impulse (time-major) vs python-control and scipy."""
 
 import control
 import jax
@@ -8,7 +8,7 @@ import pytest
 import scipy.signal as sig
 
 from jaxctl._plant import state_space
-from jaxctl._response import forced_response, impulse_response, step_response
+from jaxctl.lti import forced_response, impulse_response, step_response
 
 T_VEC = np.linspace(0.0, 4.0, 41)  # one time grid (and one set of shapes) shared by the tests
 

@@ -24,7 +24,7 @@ Metrics of one closed loop (``horizon_ms`` long, targets ``R_DES``; choices, as 
   ``OSC_WEIGHT = 1e5`` (MRAC at ``gamma = 20`` chatters with ``hf ~ 1e-5``, which then costs as much as
   one band of average error).
 
-Gradient tuning on the same closed loops and cost is :mod:`jaxctl.studies.mrmrac_tuning`.
+Gradient tuning on the same closed loops and cost is :mod:`jaxctl.studies.mrmrac.tuning`.
 """
 
 from __future__ import annotations
@@ -38,9 +38,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .. import metrics, signals
-from .._sweep import grid, sweep
-from . import mrmrac as M
+from ... import metrics, signals
+from ..._sweep import grid, sweep
+from . import common as M
 
 RANDOM_INJECTION = 100.0  # cm/s, bound of the random injection-velocity disturbance
 RANDOM_ARC = 2.0  # V, bound of the random arc-voltage disturbance
@@ -55,17 +55,6 @@ FULL_GRID = {
     "sigma": tuple(np.geomspace(1e4, 1e8, 5)),
     "lam": tuple(np.geomspace(1e-4, 1.0, 5)),
 }
-
-
-def require_float64() -> None:
-    """Raise ``ValueError`` unless float64 is on: this study refuses float32 (see the message)."""
-    if not jax.config.jax_enable_x64:
-        raise ValueError(
-            "the MR-MRAC plasma-spray study needs float64 (jax.config.update('jax_enable_x64', True)): "
-            "its gains (~1e-4..1e-1) change by ~1e-9 per 0.01 ms sample next to outputs of ~1e3, and in "
-            "float32 the closed loop stays finite but after 50 ms its gains K, K_f are off by up to 200 % "
-            "and its outputs by ~1.5 % (relative to float64, measured by benchmarks/mrac.py)"
-        )
 
 
 def scenario_disturbance(plant, index, t_dist: float, seed: int = 0):
@@ -146,7 +135,7 @@ def dense_sweep(
         ``{"axes": {name: values}, "metrics": {name: (n_gamma, n_sigma, n_lam, scenarios) array},
         "closed_loops": int, "seconds": float}``.
     """
-    require_float64()
+    M.require_float64()
     axes = {k: np.asarray(v, float) for k, v in (grid_values or DEFAULT_GRID).items()}
     if set(axes) != {"gamma", "sigma", "lam"} or any(np.any(v <= 0) for v in axes.values()):
         raise ValueError("grid_values needs positive 'gamma', 'sigma' and 'lam' sequences")

@@ -21,12 +21,11 @@ import jax.numpy as jnp
 import numpy as np
 
 import jaxctl
-
-from .._fastmath import sin as fast_sin
-from ..controllers._mrac import MRACVariables, mrac_params, mrac_rates
-from ..plants import PLASMA_U_MAX, PLASMA_U_MIN
-from . import mrmrac as M
-from . import mrmrac_sweep as S
+from jaxctl._internal.fastmath import sin as fast_sin
+from jaxctl.controllers import MRACVariables, mrac_params, mrac_rates
+from jaxctl.plants import PLASMA_U_MAX, PLASMA_U_MIN
+from jaxctl.studies import mrmrac as M
+from jaxctl.studies.mrmrac import sweep as S
 
 __all__ = ["BLOCKS", "BlockLoop", "ClosedLoop", "block_final_states", "blocks", "continuous_final_state"]
 
@@ -144,7 +143,7 @@ def continuous_final_state(member, steps: int, t_dist: float = -float("inf")) ->
     """Final state ``(34,)`` of one continuous closed loop (:class:`ClosedLoop`), RK4 at ``DT``.
 
     ``member``: ``{"theta": (3,) log(gamma, sigma, lambda), "scenario": int}`` (a
-    :func:`~jaxctl.studies.mrmrac_sweep.scenario_disturbance` index); vmap or sweep it over members.
+    :func:`~jaxctl.studies.mrmrac.sweep.scenario_disturbance` index); vmap or sweep it over members.
     """
     plant, _ = M.plant_and_start()
     loop = ClosedLoop(member["theta"])

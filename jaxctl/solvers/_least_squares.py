@@ -1,4 +1,6 @@
-"""A small Levenberg-Marquardt driver on a manifold, for the puppet fits (eqs 26 and 31).
+"""Batched nonlinear least squares: Levenberg-Marquardt on a manifold, with implicit derivatives.
+
+The pose fits (:mod:`jaxctl.pose`, eqs 26 and 31 of seed 000 ch. 3) are its first users.
 
 One problem is ``min_x 1/2 ||res(x)||^2`` with ``x`` a pytree (a rotation matrix and a few numbers)
 and a ``retract(x, delta)`` map from an ``n``-vector step to a new point; ``retract(x, 0) = x``. Each
@@ -27,7 +29,6 @@ an approximation when it stopped at ``max_iter``. The starting point gets no der
 
 from __future__ import annotations
 
-import enum
 import functools
 from collections.abc import Callable
 from typing import Any, NamedTuple
@@ -35,36 +36,40 @@ from typing import Any, NamedTuple
 import jax
 import jax.numpy as jnp
 
+from .._status import Status
+
 __all__ = [
-    "FitStatus",
-    "LMResult",
-    "euler_rotation",
+    "LeastSquaresStatus",
+    "LeastSquaresResult",
     "levenberg_marquardt",
     "levenberg_marquardt_batch",
-    "rotation_euler",
 ]
 
 
-class FitStatus(enum.IntEnum):
-    """Outcome of a puppet fit, per problem (``int32``)."""
+class LeastSquaresStatus(Status):
+    """Outcome of a least-squares fit, per problem (``int32``); ``MAX_ITER`` and ``STALLED`` return the
+    best point found and are usable (:func:`jaxctl.raise_if_failed` passes them unless ``strict=True``)."""
 
-    CONVERGED = 0
+    SUCCESS = 0
     MAX_ITER = 1
     NONFINITE = 2
     STALLED = 3
 
-    @property
-    def message(self) -> str:
-        """One-line explanation of the status."""
+    @classmethod
+    def _usable(cls) -> frozenset[int]:
+        return frozenset({1, 3})
+
+    @classmethod
+    def _messages(cls) -> dict[int, str]:
         return {
             0: "converged: gradient or relative cost decrease below tolerance",
             1: "max_iter reached (the result is the best point found)",
             2: "non-finite residuals at the starting point (bad observations or initial pose)",
             3: "no decrease possible at the damping limit (a stationary point to rounding)",
-        }[int(self)]
+        }
 
 
-class LMResult(NamedTuple):
+class LeastSquaresResult(NamedTuple):
     """``x`` (the solution pytree), ``cost = 1/2 ||r||^2``, ``iterations`` (int32), ``status``."""
 
     x: Any
@@ -72,34 +77,7 @@ class LMResult(NamedTuple):
     iterations: jax.Array
     status: jax.Array
 
-
-def euler_rotation(angles) -> jax.Array:
-    """Eq. 29: ``R(alpha, beta, gamma) = R_x(alpha) R_y(beta) R_z(gamma)``, ``(..., 3) -> (..., 3, 3)``.
-
-    The printed ``R_y`` has ``-sin(beta)`` in both off-diagonal entries, which is not a rotation
-    (its determinant is ``cos 2 beta``); the proper ``R_y = [[c, 0, s], [0, 1, 0], [-s, 0, c]]`` is used.
-    """
-    angles = jnp.asarray(angles)
-    ca, cb, cg = (jnp.cos(angles[..., k]) for k in range(3))
-    sa, sb, sg = (jnp.sin(angles[..., k]) for k in range(3))
-    one, zero = jnp.ones_like(ca), jnp.zeros_like(ca)
-
-    def mat(rows):
-        return jnp.stack([jnp.stack(r, -1) for r in rows], -2)
-
-    Rx = mat([[one, zero, zero], [zero, ca, -sa], [zero, sa, ca]])
-    Ry = mat([[cb, zero, sb], [zero, one, zero], [-sb, zero, cb]])
-    Rz = mat([[cg, -sg, zero], [sg, cg, zero], [zero, zero, one]])
-    return Rx @ Ry @ Rz
-
-
-def rotation_euler(R) -> jax.Array:
-    """Inverse of :func:`euler_rotation` (``beta`` in ``[-pi/2, pi/2]``): ``(..., 3, 3) -> (..., 3)``."""
-    R = jnp.asarray(R)
-    beta = jnp.arcsin(jnp.clip(R[..., 0, 2], -1, 1))
-    alpha = jnp.arctan2(-R[..., 1, 2], R[..., 2, 2])
-    gamma = jnp.arctan2(-R[..., 0, 1], R[..., 0, 0])
-    return jnp.stack([alpha, beta, gamma], -1)
+    status_enum = LeastSquaresStatus
 
 
 def _implicit_solution(residual, retract, n: int, x, args):
@@ -154,13 +132,15 @@ def _tolerances(dtype, m: int, ftol: float, gtol: float):
 def _init(residual, x0, data, lam0) -> _State:
     c0 = _half_sq(residual(x0, data))
     dtype = c0.dtype
-    status = jnp.where(jnp.isfinite(c0), FitStatus.MAX_ITER, FitStatus.NONFINITE).astype(jnp.int32)
+    status = jnp.where(jnp.isfinite(c0), LeastSquaresStatus.MAX_ITER, LeastSquaresStatus.NONFINITE).astype(
+        jnp.int32
+    )
     lam = jnp.asarray(lam0, dtype)
     return _State(x0, c0, lam, jnp.zeros((), jnp.int32), jnp.asarray(2.0, dtype), status)
 
 
 def _active(s: _State, max_iter: int) -> jax.Array:
-    return (s.iterations < max_iter) & (s.status == FitStatus.MAX_ITER)
+    return (s.iterations < max_iter) & (s.status == LeastSquaresStatus.MAX_ITER)
 
 
 def _cholesky_solve(M, b):
@@ -224,16 +204,18 @@ def _step(residual, retract, n: int, tol, hessian_after, s: _State, data) -> _St
     stalled = lam_new > 1e12
     status = jnp.where(
         small_g | small_f,
-        FitStatus.CONVERGED,
-        jnp.where(stalled, FitStatus.STALLED, FitStatus.MAX_ITER),
+        LeastSquaresStatus.SUCCESS,
+        jnp.where(stalled, LeastSquaresStatus.STALLED, LeastSquaresStatus.MAX_ITER),
     ).astype(jnp.int32)
     return _State(x, jnp.where(ok, c_new, c), lam_new, s.iterations + 1, nu_new, status)
 
 
-def _result(residual, retract, n: int, s: _State, args) -> LMResult:
+def _result(residual, retract, n: int, s: _State, args) -> LeastSquaresResult:
     x = _implicit_solution(residual, retract, n, s.x, args)
-    c = jnp.where(s.status == FitStatus.NONFINITE, s.cost, _half_sq(residual(x, args)))  # differentiable
-    return LMResult(x, c, s.iterations, s.status)
+    c = jnp.where(
+        s.status == LeastSquaresStatus.NONFINITE, s.cost, _half_sq(residual(x, args))
+    )  # differentiable
+    return LeastSquaresResult(x, c, s.iterations, s.status)
 
 
 def levenberg_marquardt(
@@ -247,7 +229,7 @@ def levenberg_marquardt(
     gtol: float = 1e-7,
     lam0: float = 1e-3,
     hessian_after: int | None = None,
-) -> LMResult:
+) -> LeastSquaresResult:
     """Minimise ``1/2 ||residual(x, args)||^2`` from ``x0`` (one problem; ``vmap`` for many, or
     :func:`levenberg_marquardt_batch`).
 
@@ -272,7 +254,7 @@ def levenberg_marquardt(
             Gauss-Newton throughout.
 
     Returns:
-        :class:`LMResult`; a zero-residual fit (rms below ``1e4 eps``) counts as converged.
+        :class:`LeastSquaresResult`; a zero-residual fit (rms below ``1e4 eps``) counts as converged.
     """
     data = jax.lax.stop_gradient(args)
     s0 = _init(residual, jax.lax.stop_gradient(x0), data, lam0)
@@ -344,7 +326,7 @@ def levenberg_marquardt_batch(
     lam0: float = 1e-3,
     hessian_after: int | None = None,
     chunk: int = 256,
-) -> LMResult:
+) -> LeastSquaresResult:
     """:func:`levenberg_marquardt` over a batch: ``residual(x, (shared, args_i))`` for problem ``i``.
 
     Equal to ``vmap`` of :func:`levenberg_marquardt` (same iterates per problem), but the work
@@ -359,7 +341,7 @@ def levenberg_marquardt_batch(
         chunk: problems per vectorised step.
 
     Returns:
-        :class:`LMResult` with leading shape ``(N,)``.
+        :class:`LeastSquaresResult` with leading shape ``(N,)``.
     """
     data = jax.lax.stop_gradient((shared, args))
     x0 = jax.lax.stop_gradient(x0)
