@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 
-.PHONY: demo test bench lint
+.PHONY: demo test test-slow bench lint
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -14,8 +14,13 @@ $(VENV)/.installed: pyproject.toml
 demo: $(VENV)/.installed
 	$(BIN)/jaxctl demo
 
+# Docstring examples run in their own process, in JAX's default float32 (as a user runs them).
 test: $(VENV)/.installed
 	$(BIN)/python -m pytest -q --nbmake tests notebooks
+	$(BIN)/python -m pytest -q -p no:cacheprovider --doctest-modules jaxctl
+
+test-slow: $(VENV)/.installed
+	JAXCTL_SLOW=1 $(BIN)/python -m pytest -q -m slow tests
 
 bench: $(VENV)/.installed
 	$(BIN)/python benchmarks/simulate.py

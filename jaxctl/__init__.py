@@ -35,6 +35,8 @@ from .lti import DareResult as DareResult
 from .lti import DiscreteMatrices as DiscreteMatrices
 from .lti import LQEResult as LQEResult
 from .lti import LQRResult as LQRResult
+from .lti import LyapunovSolution as LyapunovSolution
+from .lti import LyapunovStatus as LyapunovStatus
 from .lti import RiccatiSolution as RiccatiSolution
 from .lti import RiccatiStatus as RiccatiStatus
 from .lti import TimeResponse as TimeResponse
@@ -59,6 +61,8 @@ from .lti import obsv as obsv
 from .lti import place as place
 from .lti import solve_care as solve_care
 from .lti import solve_dare as solve_dare
+from .lti import solve_dlyap as solve_dlyap
+from .lti import solve_lyap as solve_lyap
 from .lti import ss2tf as ss2tf
 from .lti import step_response as step_response
 from .lti import tf as tf
@@ -73,6 +77,8 @@ __all__ = [
     "DiscreteMatrices",
     "LQEResult",
     "LQRResult",
+    "LyapunovSolution",
+    "LyapunovStatus",
     "Plant",
     "RiccatiSolution",
     "RiccatiStatus",
@@ -119,6 +125,8 @@ __all__ = [
     "simulate",
     "solve_care",
     "solve_dare",
+    "solve_dlyap",
+    "solve_lyap",
     "ss2tf",
     "state_feedback",
     "state_space",

@@ -20,6 +20,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ._internal.checks import _is_traced
+
 __all__ = ["Plant", "StateSpace", "pytree_dataclass", "state_space", "static_field"]
 
 
@@ -138,7 +140,7 @@ def state_space(A, B, C=None, D=None, E=None, dt: float | None = None) -> StateS
     if E.ndim != 2 or E.shape[0] != n:
         raise ValueError(f"E must be ({n}, n_d), got shape {E.shape}")
     for name, M in (("A", A), ("B", B), ("C", C), ("D", D), ("E", E)):
-        if not isinstance(M, jax.core.Tracer) and not np.all(np.isfinite(np.asarray(M))):
+        if not _is_traced(M) and not np.all(np.isfinite(np.asarray(M))):
             raise ValueError(f"{name} has non-finite entries")
     if dt is not None and not dt > 0:
         raise ValueError(f"dt must be positive or None, got {dt}")

@@ -19,6 +19,8 @@ import enum
 
 import numpy as np
 
+from ._internal.checks import _is_traced
+
 __all__ = ["SolverError", "Status", "raise_if_failed"]
 
 
@@ -67,13 +69,12 @@ def raise_if_failed(result, *, strict: bool = False):
         SolverError: a status fails; the message counts the failures and explains the first.
         TypeError: ``result`` has no status, or its status is traced (inside ``jit``).
     """
-    import jax
 
     enum_type = getattr(type(result), "status_enum", None)
     status = getattr(result, "status", None)
     if enum_type is None or status is None:
         raise TypeError(f"raise_if_failed: {type(result).__name__} carries no status")
-    if isinstance(status, jax.core.Tracer):
+    if _is_traced(status):
         raise TypeError(
             "raise_if_failed needs a concrete result: inside jit, return the result (or its status) and "
             "check it outside"

@@ -16,6 +16,7 @@ import jax
 import jax.numpy as jnp
 
 from ._internal import fastmath as _fastmath
+from ._internal.checks import _is_traced
 from ._plant import pytree_dataclass
 
 __all__ = [
@@ -174,7 +175,7 @@ def sine(amplitude, frequency, phase=0.0, offset=0.0, t0=0.0) -> Signal:
 def square(amplitude, period, duty=0.5, offset=0.0, t0=0.0) -> Signal:
     """Square wave of ``amplitude`` around ``offset`` with ``period`` and ``duty`` fraction high."""
     a = _vec(amplitude)
-    if not isinstance(period, jax.core.Tracer) and not float(period) > 0:
+    if not _is_traced(period) and not float(period) > 0:
         raise ValueError(f"period must be positive, got {period}")
     return Square(
         a,

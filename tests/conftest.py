@@ -1,4 +1,10 @@
-"""Test configuration: float64 and strict dtype promotion everywhere, as diffrax's tests do."""
+"""Test configuration: float64 and strict dtype promotion everywhere, as diffrax's tests do.
+
+Tests marked ``@pytest.mark.slow`` (full-size reproductions) run only with ``JAXCTL_SLOW=1``
+(``make test-slow``); ``make test`` skips them.
+"""
+
+import os
 
 import jax
 import pytest
@@ -20,3 +26,12 @@ def _free_compiled_code():
     """
     yield
     jax.clear_caches()
+
+
+def pytest_collection_modifyitems(config, items):
+    if os.environ.get("JAXCTL_SLOW"):
+        return
+    skip = pytest.mark.skip(reason="slow tier: run with JAXCTL_SLOW=1 (make test-slow)")
+    for item in items:
+        if "slow" in item.keywords:
+            item.add_marker(skip)

@@ -43,7 +43,8 @@ def format_table(headers: Sequence[str], rows: Sequence[Sequence[Any]], title: s
 
 
 def to_jsonable(obj: Any) -> Any:
-    """Convert NumPy/JAX scalars and arrays inside ``obj`` to plain JSON types (inf/nan as strings)."""
+    """Convert NumPy/JAX scalars and arrays inside ``obj`` to plain JSON types; non-finite numbers
+    (inf, -inf, nan) become ``None`` (JSON ``null``)."""
     if isinstance(obj, dict):
         return {str(k): to_jsonable(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
@@ -55,13 +56,14 @@ def to_jsonable(obj: Any) -> Any:
         return [to_jsonable(v) for v in arr]
     v = arr.item()
     if isinstance(v, float) and not math.isfinite(v):
-        return str(v)
+        return None
     return v
 
 
 def dumps(obj: Any) -> str:
-    """JSON text of ``obj`` (see :func:`to_jsonable`)."""
-    return json.dumps(to_jsonable(obj), indent=2)
+    """Strict JSON text of ``obj`` (see :func:`to_jsonable`): numbers or ``null``, never ``Infinity``,
+    ``NaN`` or the strings ``"inf"``/``"nan"``."""
+    return json.dumps(to_jsonable(obj), indent=2, allow_nan=False)
 
 
 def median_time(fn: Callable[[], Any], repeats: int) -> float:

@@ -41,6 +41,8 @@ import numpy as np
 
 from .._controller import Controller
 from .._integrate import rk4_step
+from .._internal.checks import _check_symmetric
+from .._internal.checks import concrete_array as _concrete
 from ..lti import lyap
 
 __all__ = ["MRACParams", "MRACState", "MRACVariables", "mrac", "mrac_params", "mrac_rates"]
@@ -113,16 +115,6 @@ class MRACState(NamedTuple):
     count: jax.Array
 
 
-def _concrete(x) -> np.ndarray | None:
-    """``x`` as a NumPy array, or ``None`` while tracing (validation then happens at the caller)."""
-    if isinstance(x, jax.core.Tracer):
-        return None
-    try:
-        return np.asarray(x)
-    except Exception:  # pragma: no cover - e.g. abstract values
-        return None
-
-
 def _matrix(name: str, x, shape: tuple[int, ...], dtype) -> jax.Array:
     x = jnp.asarray(x)
     if x.shape != shape:
@@ -144,13 +136,7 @@ def _nonnegative(name: str, x, dtype) -> jax.Array:
 
 
 def _spd(name: str, x: jax.Array) -> None:
-    v = _concrete(x)
-    if v is None:
-        return
-    if not np.allclose(v, v.T, rtol=1e-10, atol=1e-14 * max(1.0, np.abs(v).max())):
-        raise ValueError(f"{name} must be symmetric")
-    if np.min(np.linalg.eigvalsh((v + v.T) / 2)) <= 0:
-        raise ValueError(f"{name} must be positive definite (all adaptation rates > 0)")
+    _check_symmetric(name, x, positive=True)
 
 
 def mrac_params(

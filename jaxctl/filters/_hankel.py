@@ -29,8 +29,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._checks import as_float_array, check_int, concrete, fill_missing, mask_and_weights
+from .._internal.checks import as_float_array, check_int
+from .._internal.checks import concrete_array as concrete
 from ._kernels import hankel_gram, hankel_project
+from ._missing import fill_missing, mask_and_weights
 from ._projector import eigh_subspace_last, top_subspace_last
 from ._slra import LowRankResult, iterate
 

@@ -26,7 +26,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._checks import as_float_array, check_int, concrete, fill_missing, mask_and_weights
+from .._internal.checks import as_float_array, check_int
+from .._internal.checks import concrete_array as concrete
+from ._missing import fill_missing, mask_and_weights
 from ._projector import eigh_subspace, top_subspace
 from ._slra import LowRankResult, iterate
 

@@ -15,8 +15,12 @@ from ._lqr import lqe as lqe
 from ._lqr import lqr as lqr
 from ._lqr import obsv as obsv
 from ._lqr import place as place
+from ._lyapunov import LyapunovSolution as LyapunovSolution
+from ._lyapunov import LyapunovStatus as LyapunovStatus
 from ._lyapunov import dlyap as dlyap
 from ._lyapunov import lyap as lyap
+from ._lyapunov import solve_dlyap as solve_dlyap
+from ._lyapunov import solve_lyap as solve_lyap
 from ._response import TimeResponse as TimeResponse
 from ._response import forced_response as forced_response
 from ._response import impulse_response as impulse_response
@@ -44,6 +48,8 @@ __all__ = [
     "DiscreteMatrices",
     "LQEResult",
     "LQRResult",
+    "LyapunovSolution",
+    "LyapunovStatus",
     "RiccatiSolution",
     "RiccatiStatus",
     "TimeResponse",
@@ -68,6 +74,8 @@ __all__ = [
     "place",
     "solve_care",
     "solve_dare",
+    "solve_dlyap",
+    "solve_lyap",
     "ss2tf",
     "step_response",
     "tf",

@@ -21,6 +21,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.scipy.linalg import expm
 
+from .._internal.checks import _is_traced
 from .._plant import StateSpace
 
 __all__ = ["DiscreteMatrices", "c2d", "c2d_matrices"]
@@ -73,7 +74,7 @@ def _check(sys: StateSpace, method: str, prewarp, blocks):
     if prewarp is not None:
         if method not in ("tustin", "bilinear"):
             raise ValueError(f"prewarp is only meaningful for method='tustin'/'bilinear', not {method!r}")
-        if not isinstance(prewarp, jax.core.Tracer) and not float(prewarp) > 0:
+        if not _is_traced(prewarp) and not float(prewarp) > 0:
             raise ValueError(f"prewarp frequency must be positive (rad per time unit), got {prewarp}")
     if method == "mezoh":
         return _normalise_blocks(blocks, sys.n_x)
@@ -83,7 +84,7 @@ def _check(sys: StateSpace, method: str, prewarp, blocks):
 
 
 def _check_dt(dt) -> None:
-    if isinstance(dt, jax.core.Tracer):
+    if _is_traced(dt):
         return
     dt_np = np.asarray(dt)
     if dt_np.ndim != 0 or not np.isfinite(dt_np) or not dt_np > 0:
@@ -204,7 +205,7 @@ def c2d(sys: StateSpace, dt, method: str = "zoh", *, prewarp=None, blocks=None) 
         (0.904837, 0.1)
     """
     groups = _check(sys, method, prewarp, blocks)
-    if isinstance(dt, jax.core.Tracer):
+    if _is_traced(dt):
         raise ValueError(
             "c2d needs a concrete dt (StateSpace.dt is static); use c2d_matrices for a traced dt"
         )

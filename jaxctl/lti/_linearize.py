@@ -13,6 +13,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .._internal.checks import _is_traced
 from .._plant import StateSpace
 
 __all__ = ["linearize"]
@@ -90,7 +91,7 @@ def linearize(plant, x, u, d=None, t=0.0) -> StateSpace:
         raise ValueError(f"t must be a scalar, got shape {t.shape}")
     mats = _jacobians(plant, x, u, d, t)
     for name, M in zip("ABCDE", mats):
-        if not isinstance(M, jax.core.Tracer) and not np.all(np.isfinite(np.asarray(M))):
+        if not _is_traced(M) and not np.all(np.isfinite(np.asarray(M))):
             raise ValueError(
                 f"the Jacobian {name} has non-finite entries at this operating point (a square root or "
                 "division evaluated at zero?)"

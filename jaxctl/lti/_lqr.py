@@ -13,7 +13,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .._internal.checks import _arr, _concrete, _float_dtype, _mat, _square
+from .._internal.checks import _arr, _concrete, _float_dtype, _input_matrix, _mat, _output_matrix, _square
 from .._plant import StateSpace
 from ._results import LQEResult, LQRResult
 from ._riccati import care, dare
@@ -145,11 +145,15 @@ def dlqe(*args, check=True) -> LQEResult:
 
 
 def ctrb(A, B):
-    """Controllability matrix ``[B, A B, ..., A^{n-1} B]``, shape ``(n, n m)``."""
+    """Controllability matrix ``[B, A B, ..., A^{n-1} B]``, shape ``(n, n m)``.
+
+    ``A (n, n)``; ``B (n, m)``, ``(n,)`` (one column) or a scalar when ``n == 1`` (as python-control).
+    Raises ``ValueError`` for other shapes or non-finite entries.
+    """
     A = _square("A", A)
-    B = _arr(B).reshape(A.shape[0], -1) if np.ndim(B) == 1 else _arr(B)
+    B = _input_matrix(B, A.shape[0])
     dtype = _float_dtype(A, B)
-    A, B = _mat("A", A, A.shape, dtype), _mat("B", B, (A.shape[0], B.shape[-1]), dtype)
+    A, B = _mat("A", A, A.shape, dtype), _mat("B", B, B.shape, dtype)
     blocks = [B]
     for _ in range(A.shape[0] - 1):
         blocks.append(A @ blocks[-1])
@@ -157,9 +161,14 @@ def ctrb(A, B):
 
 
 def obsv(A, C):
-    """Observability matrix ``[C; C A; ...; C A^{n-1}]``, shape ``(n p, n)``."""
+    """Observability matrix ``[C; C A; ...; C A^{n-1}]``, shape ``(n p, n)``.
+
+    ``A (n, n)``; ``C (p, n)``, ``(n,)`` (one row) or a scalar when ``n == 1``. ``ValueError`` otherwise.
+    """
     A = _square("A", A)
-    C = _arr(C).reshape(1, A.shape[0]) if np.ndim(C) == 1 else _arr(C)
+    C = _output_matrix(C, A.shape[0])
+    dtype = _float_dtype(A, C)
+    C = _mat("C", C, C.shape, dtype)
     return ctrb(A.T, C.T).T
 
 

@@ -12,6 +12,7 @@ input is held constant between samples (exact ZOH, the default) or interpolated 
 from __future__ import annotations
 
 import functools
+import warnings
 from typing import NamedTuple
 
 import jax
@@ -19,6 +20,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.scipy.linalg import expm
 
+from .._internal.checks import _is_traced
 from .._plant import StateSpace
 from ._discretize import c2d_matrices
 
@@ -51,14 +53,14 @@ def _time_vector(sys: StateSpace, n_steps: int, t):
         if sys.dt is None:
             raise ValueError("a continuous plant needs a time vector t (uniformly spaced)")
         return jnp.arange(n_steps, dtype=dtype) * sys.dt, sys.dt
-    t = jnp.asarray(t).astype(dtype)
+    t = _real_array(t, "t").astype(dtype)
     if t.ndim != 1 or t.shape[0] != n_steps:
         raise ValueError(f"t must have shape ({n_steps},) to match the input, got {t.shape}")
     if n_steps < 2:
         if sys.dt is None:
             raise ValueError("a continuous plant needs at least two time samples")
         return t, sys.dt
-    if not isinstance(t, jax.core.Tracer):
+    if not _is_traced(t):
         tn = np.asarray(t, dtype=np.float64)
         dts = np.diff(tn)
         h = float(dts[0])
@@ -72,8 +74,21 @@ def _time_vector(sys: StateSpace, n_steps: int, t):
     return t, t[1] - t[0]
 
 
+def _real_array(v, name: str) -> jax.Array:
+    """``v`` as a real JAX array; ValueError for non-numeric, complex or (concrete) non-finite values."""
+    try:
+        v = jnp.asarray(v)
+    except TypeError as e:
+        raise ValueError(f"{name} must be a real numeric array: {e}") from None
+    if jnp.issubdtype(v.dtype, jnp.complexfloating):
+        raise ValueError(f"{name} must be real, got dtype {v.dtype}")
+    if not _is_traced(v) and not np.all(np.isfinite(np.asarray(v))):
+        raise ValueError(f"{name} has non-finite entries")
+    return v
+
+
 def _as_signal(v, n_steps: int | None, width: int, name: str) -> jax.Array:
-    v = jnp.asarray(v)
+    v = _real_array(v, name)
     if v.ndim == 1 and width == 1:
         v = v[:, None]
     if v.ndim != 2 or v.shape[1] != width or (n_steps is not None and v.shape[0] != n_steps):
@@ -130,7 +145,7 @@ def forced_response(sys: StateSpace, u, x0=None, t=None, *, d=None, hold: str = 
     dtype = sys.A.dtype
     u = u.astype(dtype)
     d = jnp.zeros((n_steps, sys.n_d), dtype) if d is None else _as_signal(d, n_steps, sys.n_d, "d")
-    x0 = jnp.zeros((sys.n_x,), dtype) if x0 is None else jnp.asarray(x0).astype(dtype)
+    x0 = jnp.zeros((sys.n_x,), dtype) if x0 is None else _real_array(x0, "x0").astype(dtype)
     if x0.shape != (sys.n_x,):
         raise ValueError(f"x0 must have shape ({sys.n_x},), got {x0.shape}")
     t, h = _time_vector(sys, n_steps, t)
@@ -181,13 +196,15 @@ def _simulate(sys: StateSpace, u, d, x0, h, hold: str):
 
 
 def _steps_and_t(sys: StateSpace, T):
+    if isinstance(T, bool):
+        raise ValueError(f"T must be a number of steps (int) or a 1-D time vector, got {T!r}")
     if isinstance(T, (int, np.integer)):
         if sys.dt is None:
             raise ValueError("a continuous plant needs a time vector T, not a number of steps")
         if T < 1:
             raise ValueError(f"the number of steps must be >= 1, got {T}")
         return int(T), None
-    T = jnp.asarray(T)
+    T = _real_array(T, "T")
     if T.ndim != 1:
         raise ValueError(f"T must be a number of steps (int) or a 1-D time vector, got shape {T.shape}")
     return T.shape[0], T
@@ -197,7 +214,9 @@ def _per_input(sys, T, input, x0, kind: str):
     """Step or impulse responses for one input or all inputs (stacked on a last axis)."""
     _check_sys(sys)
     n_steps, t = _steps_and_t(sys, T)
-    if input is not None and not (isinstance(input, (int, np.integer)) and 0 <= input < sys.n_u):
+    if input is not None and (
+        isinstance(input, bool) or not (isinstance(input, (int, np.integer)) and 0 <= input < sys.n_u)
+    ):
         raise ValueError(f"input must be None or an int in [0, {sys.n_u - 1}], got {input!r}")
     if t is not None:
         _time_vector(sys, n_steps, t)  # validate the time vector before tracing
@@ -244,10 +263,23 @@ def step_response(sys: StateSpace, T, *, input: int | None = None, x0=None) -> T
 def impulse_response(sys: StateSpace, T, *, input: int | None = None) -> TimeResponse:
     """Unit-impulse response (python-control ``impulse_response``, time-major), from rest.
 
-    Continuous: ``x(0+) = B e_j``, zero input, so ``y(t) = C e^{A t} B e_j`` (the ``D delta(t)`` term is
-    dropped, as in python-control). Discrete: a unit-area impulse ``u_j[0] = 1 / dt`` (python-control's
-    convention; ``scipy.signal.dimpulse`` uses ``u_j[0] = 1``, i.e. ``dt`` times this).
+    Continuous: ``x(0+) = B e_j``, zero input, so ``y(t) = C e^{A t} B e_j``: the ``D delta(t)`` term is
+    dropped, and (as python-control) a ``UserWarning`` says so when a concrete ``D`` is nonzero. Discrete:
+    a unit-area impulse ``u_j[0] = 1 / dt`` (python-control's convention; ``scipy.signal.dimpulse`` uses
+    ``u_j[0] = 1``, i.e. ``dt`` times this).
 
     Args and returns as :func:`step_response`.
+
+    Warns:
+        UserWarning: continuous plant with ``D != 0`` (the impulse at ``t = 0`` is not in ``y``).
     """
+    _check_sys(sys)
+    D = sys.D
+    if sys.dt is None and not _is_traced(D) and np.any(np.asarray(D) != 0):
+        warnings.warn(
+            "System has direct feedthrough: D != 0. The infinite impulse D delta(t) at t = 0 does not "
+            "appear in the output y.",
+            UserWarning,
+            stacklevel=2,
+        )
     return _per_input(sys, T, input, None, "impulse")

@@ -15,6 +15,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .._internal.checks import _is_traced
 from .._plant import StateSpace, pytree_dataclass, static_field
 
 __all__ = ["TransferFunction", "fopdt", "fopdt_matrix", "ss2tf", "tf", "tf2ss"]
@@ -72,7 +73,7 @@ def _coeffs(c, what: str) -> jax.Array:
         raise ValueError(f"{what} must be a non-empty 1-D coefficient array, got shape {c.shape}")
     if not jnp.issubdtype(c.dtype, jnp.floating):
         c = c.astype(jnp.result_type(float))
-    if not isinstance(c, jax.core.Tracer):
+    if not _is_traced(c):
         if not np.all(np.isfinite(np.asarray(c))):
             raise ValueError(f"{what} has non-finite coefficients")
         nz = np.flatnonzero(np.asarray(c))
@@ -82,7 +83,7 @@ def _coeffs(c, what: str) -> jax.Array:
 
 def _siso_checked(num, den, where: str = "") -> tuple[jax.Array, jax.Array]:
     n, d = _coeffs(num, f"num{where}"), _coeffs(den, f"den{where}")
-    if not isinstance(d, jax.core.Tracer) and not np.any(np.asarray(d)):
+    if not _is_traced(d) and not np.any(np.asarray(d)):
         raise ValueError(f"den{where} is identically zero")
     if n.size > d.size:
         raise ValueError(
@@ -295,7 +296,7 @@ def fopdt_matrix(gains, time_constants, dead_times, dt: float, *, n_d: int = 0) 
         raise ValueError(f"dt must be a positive finite number, got {dt!r}")
     K = jnp.asarray(gains)
     T = jnp.asarray(time_constants)
-    if isinstance(dead_times, jax.core.Tracer):
+    if _is_traced(dead_times):
         raise ValueError("dead times set the number of delay states and must be concrete numbers")
     theta = np.asarray(dead_times, dtype=float)
     if K.ndim != 2 or T.shape != K.shape or np.shape(theta) != K.shape:
@@ -306,7 +307,7 @@ def fopdt_matrix(gains, time_constants, dead_times, dt: float, *, n_d: int = 0) 
     p, m_all = K.shape
     if not 0 <= n_d < m_all:
         raise ValueError(f"n_d must be in [0, {m_all - 1}], got {n_d}")
-    if not isinstance(T, jax.core.Tracer) and not np.all(np.asarray(T) > 0):
+    if not _is_traced(T) and not np.all(np.asarray(T) > 0):
         raise ValueError("time constants must be positive")
     K, T = (M if jnp.issubdtype(M.dtype, jnp.floating) else M.astype(float) for M in (K, T))
     dtype = jnp.result_type(K, T)
@@ -363,7 +364,7 @@ def fopdt(gain, time_constant, dead_time, dt: float) -> StateSpace:
         Discrete :class:`StateSpace` with ``n_x = 1 + N``, ``n_u = n_y = 1``.
     """
     as2 = lambda v: jnp.reshape(jnp.asarray(v), (1, 1))  # noqa: E731
-    if isinstance(dead_time, jax.core.Tracer):
+    if _is_traced(dead_time):
         raise ValueError("dead_time sets the number of delay states and must be a concrete number")
     if np.ndim(dead_time) != 0:
         raise ValueError(f"dead_time must be a scalar, got shape {np.shape(dead_time)}")

@@ -69,7 +69,7 @@ def zed2(
 
     Example:
         >>> cam = zed2()
-        >>> round(float(cam.f), 1), float(cam.baseline), float(cam.cu), float(cam.cv)
+        >>> round(float(cam.f), 1), round(float(cam.baseline), 6), float(cam.cu), float(cam.cv)
         (554.3, 0.12, 959.5, 539.5)
     """
     if baseline <= 0:

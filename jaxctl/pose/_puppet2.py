@@ -369,7 +369,7 @@ def puppet2(
         >>> from jaxctl.pose import walker, zed2
         >>> w = walker(frames=30, noise_px=0.0, gaps=0, swaps=0, duplications=0)
         >>> out = puppet2(zed2(), w.clean_left, w.clean_right)
-        >>> bool(jnp.max(jnp.abs(out.points - w.joints)) < 1e-6)
+        >>> bool(jnp.max(jnp.abs(out.points - w.joints)) < 1e-3)  # metres; below 1e-6 in float64
         True
     """
     p = p or puppet()

@@ -8,6 +8,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .._internal.checks import _check_symmetric, _concrete, _is_traced
 from ._qp_diff import make_diff_core
 from ._qp_types import QPProblem, QPSettings, QPSolution, QPStatus
 
@@ -53,18 +54,11 @@ def validate_settings(s: QPSettings) -> None:
 def _as_array(name, v):
     if hasattr(v, "toarray") and not isinstance(v, (jax.Array, np.ndarray)):
         v = v.toarray()  # scipy.sparse convenience
-    if isinstance(v, jax.core.Tracer):
-        arr = v
-    else:
-        arr = np.asarray(v) if not isinstance(v, jax.Array) else v
+    arr = v if _is_traced(v) or isinstance(v, jax.Array) else np.asarray(v)
     kind = np.dtype(arr.dtype).kind
     if kind not in "fiub":
         raise ValueError(f"{name} must be a real array, got dtype {arr.dtype}")
     return arr
-
-
-def _concrete(v):
-    return not isinstance(v, jax.core.Tracer)
 
 
 def validate_problem(problem: QPProblem) -> QPProblem:
@@ -93,7 +87,7 @@ def validate_problem(problem: QPProblem) -> QPProblem:
     floats = [np.dtype(a.dtype) for a in arrs if np.dtype(a.dtype).kind == "f"]
     # common floating dtype; integer-only data takes JAX's default float (float32 without x64)
     dtype = np.result_type(*floats) if floats else np.dtype(jnp.asarray(0.0).dtype)
-    if all(_concrete(a) for a in arrs):
+    if _concrete(*arrs):
         Pn, qn, An, ln, un = (np.asarray(a, dtype=np.float64) for a in arrs)
         for name, v in (("P", Pn), ("q", qn), ("A", An)):
             if not np.all(np.isfinite(v)):
@@ -105,12 +99,7 @@ def validate_problem(problem: QPProblem) -> QPProblem:
             raise ValueError(f"l must be <= u; row {i} has l = {ln[i]!r} > u = {un[i]!r}")
         if np.any(ln == np.inf) or np.any(un == -np.inf):
             raise ValueError("l must be < +inf and u must be > -inf")
-        scale = max(1.0, float(np.max(np.abs(Pn))))
-        tol = 1e3 * np.finfo(dtype).eps * scale
-        if np.max(np.abs(Pn - Pn.T)) > tol:
-            raise ValueError("P must be symmetric (pass (P + P.T) / 2 for the cost 1/2 x'Px)")
-        if n <= 500 and np.linalg.eigvalsh(Pn).min() < -1e3 * tol:
-            raise ValueError("P must be positive semidefinite")
+        _check_symmetric("P", Pn.astype(dtype), semidefinite=True, hint=" (pass (P + P.T) / 2 for 1/2 x'Px)")
     cast = [jnp.asarray(a, dtype=dtype) for a in arrs]
     return QPProblem(*cast)
 

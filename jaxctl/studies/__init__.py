@@ -1,8 +1,13 @@
-"""Case studies: one module each, with a ``run(...)`` function that returns figures and writes plots.
+"""Case studies: one module each, with a ``run(...)`` function that returns a :class:`StudyResult`
+(figures, named claims, table, plot paths) and writes plots.
 
 ``STUDIES`` maps the name used by ``jaxctl reproduce NAME`` to ``(summary, "module:function")``; the
 module is imported only when the study runs.
 """
+
+from ._result import Claim, StudyResult
+
+__all__ = ["STUDIES", "Claim", "StudyResult"]
 
 STUDIES: dict[str, tuple[str, str]] = {
     "mrmrac": (

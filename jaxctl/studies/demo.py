@@ -4,7 +4,8 @@ Plant (SI units, time in s): two carts coupled by a spring ``k`` and damper ``c`
 ``u`` (limited to ``+-u_max`` N) acts on cart 1, an unknown smooth random force ``d`` on cart 2; the
 goal is to keep cart 2 at zero. State ``x = (p1, v1, p2, v2)``, full state measured. Each scenario draws
 a disturbance (``jaxctl.signals.smooth_random``) and an initial offset from its PRNG key; all scenarios
-of one controller run as one compiled program through :func:`jaxctl.sweep`.
+of one controller run as one compiled program through :func:`jaxctl.sweep`, called twice: the first
+call compiles and runs, the second only runs (``compile_s`` is their difference, ``run_s`` the second).
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from .._simulate import simulate
 from .._sweep import sweep
 from ..controllers import pid, state_feedback
 from ..lti import lqr
+from ._result import StudyResult
 
 M1, M2, SPRING, DAMPER, FRICTION = 1.0, 0.5, 40.0, 0.2, 0.5
 U_MAX, D_MAX, BANDWIDTH = 5.0, 1.0, 5.0
@@ -79,8 +81,10 @@ def run(
     out: str | Path | None = "jaxctl-out",
     progress: bool = True,
     seed: int = 0,
-) -> dict[str, Any]:
-    """Run the demo; returns the figures (and writes ``demo.png`` into ``out`` unless ``out`` is None)."""
+) -> StudyResult:
+    """Run the demo; returns a :class:`~jaxctl.studies.StudyResult` named ``"demo"`` (figures
+    ``"scenarios"``, ``"dt_s"``, ``"steps"``, ``"controllers"`` and, with ``out``, ``"plot"``; no claims)
+    and writes ``demo.png`` into ``out`` unless ``out`` is None."""
     plant = two_mass_plant()
     keys = jax.random.split(jax.random.key(seed), scenarios)
     figures: dict[str, Any] = {
@@ -91,8 +95,13 @@ def run(
     }
     traces = {}
     for name, ctrl in controllers(plant).items():
+        fn = _scenario(plant, ctrl)  # one function object: the second sweep reuses the compiled program
         start = time.perf_counter()
-        res = sweep(_scenario(plant, ctrl), keys, chunk_size=500, progress=progress, label=name)
+        sweep(fn, keys, chunk_size=500, progress=progress, label=f"{name} (compile + run)")
+        first = time.perf_counter() - start
+        start = time.perf_counter()
+        res = sweep(fn, keys, chunk_size=500, progress=progress, label=f"{name} (run)")
+        run_s = time.perf_counter() - start
         traces[name] = (res["p2"], res["iae"])
         figures["controllers"][name] = {
             "iae_median_m_s": float(np.median(res["iae"])),
@@ -100,12 +109,14 @@ def run(
             "peak_p95_m": float(np.percentile(res["peak"], 95)),
             "effort_median_N2_s": float(np.median(res["effort"])),
             "saturated_fraction": float(np.mean(res["saturated"])),
-            "seconds": time.perf_counter() - start,
+            "seconds": first,  # compile + run (the first call), as before
+            "compile_s": max(first - run_s, 0.0),
+            "run_s": run_s,
         }
-    figures["table"] = table(figures)
+    text = table(figures)
     if out is not None:
-        figures["plot"] = str(plot(traces, Path(out)))
-    return figures
+        figures["plot"] = str(plot(traces, Path(out)))  # the key of the older dict result
+    return StudyResult("demo", figures, (), text, [figures["plot"]] if out is not None else [])
 
 
 def table(figures: dict[str, Any]) -> str:
@@ -117,7 +128,8 @@ def table(figures: dict[str, Any]) -> str:
             f["peak_p95_m"],
             f["effort_median_N2_s"],
             f["saturated_fraction"],
-            f["seconds"],
+            f["compile_s"],
+            f["run_s"],
         ]
         for name, f in figures["controllers"].items()
     ]
@@ -128,7 +140,8 @@ def table(figures: dict[str, Any]) -> str:
         "peak |p2| p95",
         "effort median",
         "saturated",
-        "wall s",
+        "compile s",
+        "run s",
     ]
     title = (
         f"Two-mass drive, {figures['scenarios']} random disturbance scenarios of "
@@ -146,26 +159,37 @@ def plot(traces: dict[str, tuple[np.ndarray, np.ndarray]], out: Path) -> Path:
 
     out.mkdir(parents=True, exist_ok=True)
     fig, (ax, hist) = plt.subplots(1, 2, figsize=(12, 4.5))
+    omitted = None
     all_iae = np.concatenate([iae for _, iae in traces.values()])
     bins = np.geomspace(all_iae.min(), all_iae.max(), 60)
     for i, (name, (p2, iae)) in enumerate(traces.items()):
         color = f"C{i}"
-        hist.hist(iae, bins=bins, alpha=0.6, color=color, label=name)
+        hist.hist(iae, bins=bins, alpha=0.45, color=color, label=name)
+        hist.hist(iae, bins=bins, histtype="step", color=color, lw=1.0)  # outline: overlaps stay readable
         if name == "open loop":  # drifts by metres: it would hide the closed loops
+            omitted = (name, float(np.percentile(np.abs(p2), 95)))
             continue
         t = np.arange(p2.shape[1]) * DT * 10
         lo, med, hi = np.percentile(p2, [5, 50, 95], axis=0)
         ax.plot(t, 1e3 * med, color=color, label=name)
-        ax.fill_between(t, 1e3 * lo, 1e3 * hi, color=color, alpha=0.2)
+        ax.fill_between(t, 1e3 * lo, 1e3 * hi, color=color, alpha=0.15, label=f"{name}: 5-95 %")
+        for edge in (lo, hi):
+            ax.plot(t, 1e3 * edge, color=color, lw=0.6, alpha=0.8)
     ax.set_xlabel("time [s]")
     ax.set_ylabel("cart 2 position [mm]")
     ax.set_title(f"{p2.shape[0]} disturbance scenarios: median and 5-95 % band")
+    if omitted is not None:
+        ax.text(0.01, 0.01, f"{omitted[0]} not shown: |p2| reaches {omitted[1]:.2g} m (95th pct.), see the "
+                "IAE histogram", transform=ax.transAxes, fontsize=8, va="bottom", color="0.3")  # fmt: skip
     hist.set_xscale("log")
     hist.set_xlabel("IAE of cart 2 position [m s]")
-    hist.set_ylabel("scenarios")
+    hist.set_ylabel("number of scenarios")
     hist.set_title("IAE per scenario")
+    y0, y1 = ax.get_ylim()  # room for the legend above the bands and the note below them
+    ax.set_ylim(y0 - 0.08 * (y1 - y0), y1 + 0.3 * (y1 - y0))
+    ax.legend(fontsize=8, ncol=2, loc="upper right")
+    hist.legend()
     for a in (ax, hist):
-        a.legend()
         a.grid(alpha=0.3)
     path = out / "demo.png"
     fig.savefig(path, dpi=120, bbox_inches="tight")

@@ -21,6 +21,7 @@ truth and the LRF-3D stage (the study: SARF changes the poses by a tenth of what
 
 from __future__ import annotations
 
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -42,6 +43,7 @@ from ..pose import (
     write_openpose,
     zed2,
 )
+from ._result import StudyResult
 
 CONFIGS: dict[str, dict[str, Any]] = {
     "puppet-II, defaults": {},
@@ -77,8 +79,10 @@ def run(
     configs: dict[str, dict[str, Any]] | None = None,
     splits: int = 3,
     ghosts: int = 4,
-) -> dict[str, Any]:
-    """Run the study; returns the figures (and writes ``pose.png`` into ``out`` unless None).
+) -> StudyResult:
+    """Run the study; returns a :class:`~jaxctl.studies.StudyResult` named ``"pose"`` (figures
+    ``"frames"``, ``"noise_px"``, ``"configs"``, ``"step1"``, ``"sarf_check"`` and, with ``out``, ``"plot"``;
+    no claims) and writes ``pose.png`` into ``out`` unless None.
 
     ``splits`` and ``ghosts`` are the walker's portion and ghost spans in the OpenPose files
     (:func:`jaxctl.pose.crowd`), undone by Step 1 (:func:`jaxctl.pose.collect_person`).
@@ -102,13 +106,13 @@ def run(
         figures["configs"][name] = {"stages": stages, "seconds": time.perf_counter() - start}
         traces[name] = {s: np.asarray(rec.stages[s]) for s in STAGES}
         if progress:
-            print(f"{name}: {figures['configs'][name]['seconds']:.1f} s", flush=True)
+            print(f"[pose] {name}: {figures['configs'][name]['seconds']:.1f} s", file=sys.stderr, flush=True)
     first = next(iter(traces))
     figures["sarf_check"] = sarf_check(w.joints, traces[first]["lrf3d"], first)
-    figures["table"] = table(figures)
+    text = table(figures)
     if out is not None:
-        figures["plot"] = str(plot(traces, w.joints, Path(out)))
-    return figures
+        figures["plot"] = str(plot(traces, w.joints, Path(out)))  # the key of the older dict result
+    return StudyResult("pose", figures, (), text, [figures["plot"]] if out is not None else [])
 
 
 def step1_check(w, kp) -> dict[str, Any]:
@@ -182,35 +186,59 @@ def table(figures: dict[str, Any]) -> str:
 
 
 def plot(traces: dict[str, dict[str, np.ndarray]], truth: np.ndarray, out: Path) -> Path:
-    """``pose.png``: top views (x-z) of the shoulders per stage, and the right ankle's depth."""
-    import matplotlib
+    """``pose.png``: top views (x-z) of the shoulders per stage, and the right ankle's depth.
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    A stage whose shoulder track covers less than 80 % of the truth's x range (the rank-1 LRF's collapse)
+    says so on its panel; each panel's title gives its mean shoulder error against the truth."""
+    from ._plotting import pyplot
 
+    plt = pyplot()
     out.mkdir(parents=True, exist_ok=True)
     names = list(traces)
     show = ("completed", "puppet", "sarf")
-    fig, axes = plt.subplots(len(names), len(show) + 1, figsize=(16, 3.6 * len(names)), squeeze=False)
+    stage_colors = {"completed": "C0", "puppet": "C1", "sarf": "C2"}
+    shoulders = ((2, "C3", "right shoulder"), (5, "C4", "left shoulder"))
+    zlim = (2.5, 6.5)
+    tx = truth[:, [2, 5], 0]
+    t_lo, t_hi = float(tx.min()), float(tx.max())
+    fig, axes = plt.subplots(len(names), len(show) + 1, figsize=(16, 3.8 * len(names)), squeeze=False)
     for i, name in enumerate(names):
         for j, stage in enumerate(show):
             ax = axes[i, j]
             pose = traces[name][stage]
-            for k, c in ((2, "C0"), (5, "C1")):
-                ax.plot(truth[:, k, 0], truth[:, k, 2], color="k", lw=0.8)
-                ax.plot(pose[:, k, 0], pose[:, k, 2], ".", color=c, ms=2)
-            ax.set_ylim(2.5, 6.5)
-            ax.set_title(f"{name}\n{stage}: shoulders (x-z)", fontsize=8)
+            for n, (k, c, label) in enumerate(shoulders):
+                ax.plot(truth[:, k, 0], truth[:, k, 2], color="k", lw=0.8, label="truth" if n == 0 else None)
+                ax.plot(pose[:, k, 0], pose[:, k, 2], ".", color=c, ms=2, label=f"{label}, estimate")
+            err = float(np.nanmean(np.linalg.norm(pose[:, [2, 5]] - truth[:, [2, 5]], axis=-1)))
+            px = pose[:, [2, 5], 0]
+            p_lo, p_hi = float(np.nanmin(px)), float(np.nanmax(px))
+            if (p_hi - p_lo) < 0.8 * (t_hi - t_lo):
+                note = f"collapsed: x spans {p_lo:.2f} to {p_hi:.2f} m\n"
+                note += f"of the truth's {t_lo:.2f} to {t_hi:.2f} m"
+                ax.text(0.5, 0.06, note, transform=ax.transAxes, ha="center", va="bottom", fontsize=8,
+                        color="C3", bbox={"fc": "w", "ec": "C3", "alpha": 0.9})  # fmt: skip
+            ax.set_ylim(*zlim)
+            ax.set_title(f"{name}\n{stage}: shoulders, top view (x-z); mean error {err:.3f} m", fontsize=8)
             ax.set_xlabel("x [m]")
-            ax.set_ylabel("z [m]")
+            ax.set_ylabel("z (depth) [m]")
+            if j == 0:
+                ax.legend(fontsize=7, markerscale=4, loc="lower right")
         ax = axes[i, -1]
         ax.plot(truth[:, 11, 2], "k", lw=1, label="truth")
+        clipped = []
         for stage in show:
-            ax.plot(traces[name][stage][:, 11, 2], lw=0.8, label=stage)
-        ax.set_ylim(2.5, 6.5)
-        ax.set_xlabel("frame")
-        ax.set_ylabel("right ankle z [m]")
-        ax.legend(fontsize=7)
+            z = traces[name][stage][:, 11, 2]
+            ax.plot(z, lw=0.8, color=stage_colors[stage], label=stage)
+            n_out = int(np.sum((z < zlim[0]) | (z > zlim[1])))
+            if n_out:
+                clipped.append(f"{stage}: {n_out} frames off the axis")
+        if clipped:
+            ax.text(0.98, 0.98, "; ".join(clipped), transform=ax.transAxes, ha="right", va="top", fontsize=7)
+        ax.set_ylim(*zlim)
+        ax.set_title(f"{name}\nright ankle depth", fontsize=8)
+        ax.set_xlabel("frame (30 fps)")
+        ax.set_ylabel("right ankle z (depth) [m]")
+        ax.legend(fontsize=7, loc="lower left", ncol=2)
     path = out / "pose.png"
     fig.tight_layout()
     fig.savefig(path, dpi=110)

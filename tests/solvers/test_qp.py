@@ -228,7 +228,7 @@ def test_indefinite_inside_jit_is_a_status_not_nan():
     "change, match",
     [
         (lambda p: p._replace(P=p.P + np.triu(np.ones_like(p.P), 1)), "symmetric"),
-        (lambda p: p._replace(P=-np.eye(p.P.shape[0])), "semidefinite"),
+        (lambda p: p._replace(P=-np.eye(p.P.shape[0])), "semi-definite"),
         (lambda p: p._replace(l=p.u + 1.0), "l must be <= u"),
         (lambda p: p._replace(q=np.full_like(p.q, np.nan)), "q must be finite"),
         (lambda p: p._replace(A=p.A[:, :-1]), "A must have shape"),

@@ -49,6 +49,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from .._result import StudyResult, claims_from_dicts
 from . import sec42, tuning
 from .common import (
     A_M,
@@ -78,6 +79,7 @@ __all__ = [
     "ARC_SENSITIVITY",
     "B_M",
     "BAND",
+    "CLAIM_IDS",
     "closed_loop",
     "disturbance",
     "DT",
@@ -103,6 +105,37 @@ __all__ = [
     "tuning",
 ]
 
+#: Claim text -> stable short id. The claims are built as ``{claim, measured, holds}`` dicts in
+#: ``fig4.run_fig4``, ``sec42.run_sec42`` and ``tuning.run_sweep_and_tuning``; :func:`run` names them
+#: through this mapping (by text, not by position, so a reordering cannot swap ids; a reworded or new
+#: claim without an entry raises ``KeyError`` when the result is built).
+CLAIM_IDS: dict[str, str] = {
+    "MRAC: HF input energy grows with gamma (1 < 5 < 20)": "mrac_hf_grows_with_gamma",
+    "MRAC: gamma = 20 oscillates at high frequency (HF >= 10x gamma = 5)": "mrac_gamma20_oscillates",
+    "MRAC: gamma = 20 becomes unstable": "mrac_gamma20_unstable",
+    "MRAC: small gamma slow (settle gamma=1 > gamma=5)": "mrac_small_gamma_slow",
+    "R-MRAC: steady-state error grows with sigma (1e4 < 1e6 < 1e8)": "rmrac_sse_grows_with_sigma",
+    "R-MRAC: HF energy falls as sigma grows (1e4 > 1e8)": "rmrac_hf_falls_with_sigma",
+    "MR-MRAC lambda=1: less HF energy than MRAC gamma=20": "mrmrac_less_hf_than_mrac",
+    "MR-MRAC lambda=1: no steady-state error (< BAND)": "mrmrac_no_sse",
+    "MR-MRAC lambda=1: rejects the step within 20 ms": "mrmrac_rejects_within_20ms",
+    "all 9 runs: commanded inputs inside the limits": "fig4_inputs_inside",
+    "eq. 15: ||e|| < 2 lmax(P) d_max / lmin(Q) after the transient": "eq15_error_bound",
+    "Fig. 5: MR-MRAC halves the T oscillation energy (>0.5 rad/ms) of MRAC, both cases": (
+        "fig5_halves_t_oscillation"
+    ),
+    "Fig. 6: MR-MRAC attenuates combined disturbances (max error < open-loop shift)": "fig6_attenuates",
+    "Fig. 6: commanded inputs inside the limits": "fig6_inputs_inside",
+    "Sweep: HF energy grows with gamma at the smallest sigma and lambda (MRAC-like), mean over scenarios": (
+        "sweep_hf_grows_with_gamma"
+    ),
+    "Sweep: at the largest sigma, SSE at the largest lambda < at the smallest, every gamma": (
+        "sweep_lambda_lowers_sse"
+    ),
+    "Tuning (adam on log gamma, sigma, lambda) lowers the cost from its start": "tuning_lowers_cost",
+    "Tuned point at least as good as the best grid point (same cost, same scenarios)": "tuned_beats_grid",
+}
+
 
 def run(
     out: str | Path | None = "jaxctl-out",
@@ -112,7 +145,7 @@ def run(
     t_dist_ms: float = 50.0,
     sec42_horizon_ms: float | None = 150.0,
     sweep: dict[str, Any] | None = None,
-) -> dict[str, Any]:
+) -> StudyResult:
     """Reproduce Fig. 4 (and Figs. 5, 6 of :mod:`jaxctl.studies.mrmrac.sec42` unless ``sec42_horizon_ms``
     is None) as numbers and plots, then the dense sweep of :mod:`jaxctl.studies.mrmrac.sweep` and the
     gradient tuning of :mod:`jaxctl.studies.mrmrac.tuning`.
@@ -141,11 +174,11 @@ def run(
             :func:`jaxctl.studies.mrmrac.sweep.require_float64`).
 
     Returns:
-        Figures: ``"fig4"`` (one row per configuration), ``"mrac_scan"`` (MRAC at the larger gammas of
-        :data:`MRAC_SCAN`: gamma, max error norm after ``t_dist/2``, inputs inside the limits), ``"claims"``
-        (claim, measured, holds),
-        ``"eq15"``, ``"sec42"``, ``"sweep"``, ``"best_grid_point"``, ``"tuning"``, ``"table"`` (text) and
-        plot paths.
+        A :class:`~jaxctl.studies.StudyResult` named ``"mrmrac"``: figures ``"fig4"`` (one row per
+        configuration), ``"mrac_scan"`` (MRAC at the larger gammas of :data:`MRAC_SCAN`: gamma, max error
+        norm after ``t_dist/2``, inputs inside the limits), ``"eq15"``, ``"sec42"``, ``"sweep"``,
+        ``"best_grid_point"``, ``"tuning"``, ``"seconds"``; the claims named by :data:`CLAIM_IDS`; the
+        table (text) and the plot paths.
     """
     require_float64()
 
@@ -174,11 +207,13 @@ def run(
         sweep_plots = part.pop("plots", [])
         figures.update(part)
     figures["seconds"] = time.perf_counter() - start
-    figures["table"] = table(figures) + sweep_table
+    text = table(figures) + sweep_table
+    plots = []
     if out is not None:
-        figures["plots"] = [str(plot_fig4(traces, Path(out)))]
+        plots = [str(plot_fig4(traces, Path(out), t_dist_ms=t_dist_ms))]
         if "fig5" in traces:
-            figures["plots"] += [str(p) for p in sec42.plot_sec42(traces, Path(out))]
+            plots += [str(p) for p in sec42.plot_sec42(traces, Path(out))]
         if sweep is not False:
-            figures["plots"] += sweep_plots
-    return figures
+            plots += sweep_plots
+    claims = claims_from_dicts(figures.pop("claims"), CLAIM_IDS)
+    return StudyResult("mrmrac", figures, claims, text, plots)

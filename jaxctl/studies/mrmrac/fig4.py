@@ -193,33 +193,46 @@ def table(figures: dict[str, Any]) -> str:
     return text + "\n\n" + format_table(["claim (Sec. 4)", "measured", "holds"], claims, "Claims")
 
 
-def plot_fig4(traces: dict[str, Any], out: Path) -> Path:
-    """``mrmrac_fig4.png``: 3 columns like Fig. 4 (outputs, then inputs, against time)."""
-    import matplotlib
+def plot_fig4(traces: dict[str, Any], out: Path, t_dist_ms: float | None = None) -> Path:
+    """``mrmrac_fig4.png``: 3 columns like Fig. 4 (outputs, then inputs, against time); rows share their
+    y axis so that the columns compare. ``t_dist_ms`` (default ``traces.get("t_dist_ms")``) marks the
+    injection-velocity step."""
+    from .._plotting import mark_times, pyplot
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     out.mkdir(parents=True, exist_ok=True)
     names = PLOT_LABELS
     res = traces["fig4"]
+    t_dist_ms = traces.get("t_dist_ms") if t_dist_ms is None else t_dist_ms
     t = np.arange(res["y"].shape[1]) * DT * 10
-    fig, axes = plt.subplots(5, 3, figsize=(14, 13), sharex=True)
+    fig, axes = plt.subplots(5, 3, figsize=(14, 13.5), sharex=True, sharey="row")
     for i, (_, gamma, sigma, lam) in enumerate(FIG4):
         col = i // 3
-        label = {0: f"gamma={gamma:g}", 1: f"sigma={sigma:g}", 2: f"lambda={lam:g}"}[col]
+        label = {0: f"gamma = {gamma:g}", 1: f"sigma = {sigma:g}", 2: f"lambda = {lam:g}"}[col]
         for j in range(2):
-            axes[j, col].plot(t, res["y"][i, :, j], label=label)
+            axes[j, col].plot(t, res["y"][i, :, j], color=f"C{i % 3}", label=label)
         for j in range(3):
-            axes[2 + j, col].plot(t, res["u"][i, :, j], label=label)
-    for col, title in enumerate(["MRAC", "R-MRAC (gamma=20)", "MR-MRAC (gamma=20, sigma=1e8)"]):
+            axes[2 + j, col].plot(t, res["u"][i, :, j], color=f"C{i % 3}", label=label)
+    for col in range(3):
+        for j in range(2):
+            axes[j, col].axhline(R_DES[j], color="k", ls="--", lw=0.8, label="target" if j == 0 else None)
+        if t_dist_ms is not None:
+            mark_times(axes[:, col], [(t_dist_ms, "injection step")], [axes[0, col]])
+    for col, title in enumerate(["MRAC", "R-MRAC (gamma = 20)", "MR-MRAC (gamma = 20, sigma = 1e8)"]):
         axes[0, col].set_title(title)
-        axes[0, col].legend(fontsize=8)
+        axes[0, col].legend(fontsize=8, loc="lower right")
         axes[-1, col].set_xlabel("t [ms]")
     for j, n in enumerate(names):
         axes[j, 0].set_ylabel(n)
     for a in axes.flat:
         a.grid(alpha=0.3)
+    when = f"at t = {t_dist_ms:g} ms" if t_dist_ms is not None else "at t_dist"
+    fig.suptitle(
+        f"Fig. 4: plasma spray, +{INJECTION_STEP:g} cm/s injection-velocity step {when}; rates of eq. (32) "
+        "(Lambda = gamma diag(1e-8, 1e-10, 1e-9)); rows: outputs v, T, then inputs",
+        fontsize=10,
+    )
+    fig.tight_layout(rect=(0, 0, 1, 0.98))
     path = out / "mrmrac_fig4.png"
     fig.savefig(path, dpi=100, bbox_inches="tight")
     plt.close(fig)

@@ -150,45 +150,67 @@ def run_sec42(horizon_ms: float = 150.0) -> dict[str, Any]:
 
 def plot_sec42(traces: dict[str, Any], out: Path) -> list[Path]:
     """``mrmrac_fig5.png`` (one column per case) and ``mrmrac_fig6.png`` from :func:`run_sec42`'s traces."""
-    import matplotlib
+    from .._plotting import SCHEME_COLORS, mark_times, pyplot
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     out.mkdir(parents=True, exist_ok=True)
     names, paths = M.PLOT_LABELS, []
+    t1, t2 = traces["sec42_times"]
     r5 = traces["fig5"]
     t = np.arange(r5["y"].shape[1]) * M.DT * 10
-    fig, axes = plt.subplots(5, 2, figsize=(12, 13), sharex=True)
+    fig, axes = plt.subplots(5, 2, figsize=(12, 13.5), sharex=True)
     for i in range(r5["y"].shape[0]):
         col, label = i // 2, "MRAC" if i % 2 == 0 else "MR-MRAC"
+        color = SCHEME_COLORS[label]
         for j in range(2):
-            axes[j, col].plot(t, r5["y"][i, :, j], label=label)
+            axes[j, col].plot(t, r5["y"][i, :, j], color=color, label=label)
             if i % 2:
-                axes[j, col].plot(t, r5["y_m"][i, :, j], "k--", lw=0.8, label="reference model")
+                axes[j, col].plot(t, r5["y_m"][i, :, j], "k--", lw=0.8, label="reference model y_m")
         for j in range(3):
-            axes[2 + j, col].plot(t, r5["u"][i, :, j], label=label)
+            axes[2 + j, col].plot(t, r5["u"][i, :, j], color=color, label=label)
         axes[0, col].set_title(traces["cases"][col])
+    for col in range(2):
+        mark_times(axes[:, col], [(t1, "set-point step"), (t2, "injection step")], [axes[0, col]])
+        axes[-1, col].set_xlabel("t [ms]")
     for j, n in enumerate(names):
         axes[j, 0].set_ylabel(n)
     for a in axes.flat:
         a.grid(alpha=0.3)
-    axes[0, 0].legend(fontsize=8)
+    axes[0, 0].legend(fontsize=8, loc="lower right")
+    axes[2, 0].legend(fontsize=8, loc="lower right")
+    fig.suptitle(
+        f"Fig. 5: MRAC (sigma = lambda = 0) vs MR-MRAC (sigma = 1e8, lambda = 1), rates of eq. (33); "
+        f"set-point step at t = {t1:g} ms, +{M.INJECTION_STEP:g} cm/s injection step at t = {t2:g} ms",
+        fontsize=10,
+    )
+    fig.tight_layout(rect=(0, 0, 1, 0.98))
     paths.append(out / "mrmrac_fig5.png")
     fig.savefig(paths[-1], dpi=100, bbox_inches="tight")
     plt.close(fig)
     r6 = traces["fig6"]
-    fig, axes = plt.subplots(5, 1, figsize=(8, 12), sharex=True)
+    c_mr, c_open = SCHEME_COLORS["MR-MRAC"], SCHEME_COLORS["open loop"]
+    fig, axes = plt.subplots(5, 1, figsize=(8, 12.5), sharex=True)
     for j in range(2):
-        axes[j].plot(t, M.R_DES[j] + r6["dy_open"][:, j], label="open loop (quasi-static)")
-        axes[j].plot(t, r6["y"][:, j], label="MR-MRAC")
+        axes[j].plot(t, M.R_DES[j] + r6["dy_open"][:, j], color=c_open, lw=1.0,
+                     label="open loop, quasi-static: target - A^-1 d(t)")  # fmt: skip
+        axes[j].plot(t, r6["y"][:, j], color=c_mr, label="MR-MRAC")
+        axes[j].axhline(M.R_DES[j], color="k", ls="--", lw=0.8, label="target")
     for j in range(3):
-        axes[2 + j].plot(t, r6["u"][:, j])
+        axes[2 + j].plot(t, r6["u"][:, j], color=c_mr, label="MR-MRAC (commanded)")
     for j, n in enumerate(names):
         axes[j].set_ylabel(n)
         axes[j].grid(alpha=0.3)
-    axes[0].legend(fontsize=8)
+    mark_times(axes, [(t1, "injection sines on"), (t2, "arc -2 V step + sine")], [axes[0]])
+    axes[0].legend(fontsize=8, loc="lower right")
+    axes[2].legend(fontsize=8, loc="lower right")
     axes[-1].set_xlabel("t [ms]")
+    fig.suptitle(
+        "Fig. 6: MR-MRAC (sigma = 1e8, lambda = 1, rates of eq. 33) under combined disturbances:\n"
+        f"five injection-velocity sines near 0.5 rad/ms from t = {t1:g} ms, arc-voltage -2 V step with a "
+        f"0.3 V sine from t = {t2:g} ms",
+        fontsize=9,
+    )
+    fig.tight_layout(rect=(0, 0, 1, 0.97))
     paths.append(out / "mrmrac_fig6.png")
     fig.savefig(paths[-1], dpi=100, bbox_inches="tight")
     plt.close(fig)

@@ -168,54 +168,90 @@ def best_grid_point(result: dict[str, Any]) -> dict[str, Any]:
 
 def plot_heatmaps(result: dict[str, Any], out: Path, tuned: dict[str, Any] | None = None) -> Path:
     """``mrmrac_sweep.png``: heat maps (gamma x sigma, one column per lambda) of settling time, SSE, HF
-    energy and cost, each the mean over scenarios (settling: the worst); the tuned point is marked."""
-    import matplotlib
+    energy and cost, each the mean over scenarios (settling: the worst); the tuned point is marked.
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    The cells print the values themselves (not their logarithms); SSE, HF energy and cost are coloured
+    on log scales, with one labelled colour bar per row."""
+    from matplotlib.colors import LogNorm, Normalize
+    from matplotlib.ticker import FuncFormatter, NullFormatter
 
+    from .._plotting import pyplot, text_color
+
+    plt = pyplot()
     ax_vals, met = result["axes"], result["metrics"]
-    panels = [
-        ("settle ms (before t_dist)", np.max(met["settle_ms"], axis=-1), False),
-        ("log10 SSE [x band]", np.log10(np.mean(met["sse"], axis=-1)), False),
-        ("log10 HF energy (oscillation)", np.log10(np.mean(met["hf"], axis=-1)), False),
-        ("log10 cost", np.log10(np.mean(met["cost"], axis=-1)), True),
+    n_scen = next(iter(met.values())).shape[-1]
+    n_tune = tuned.get("scenarios", n_scen) if tuned is not None else n_scen
+    panels = [  # (colour-bar label, values, log colour scale, mark the tuned point)
+        ("settling time [ms]\nbefore t_dist, worst scenario", np.max(met["settle_ms"], -1), False, False),
+        ("SSE [x band], worst channel", np.mean(met["sse"], axis=-1), True, False),
+        ("HF input energy (range-scaled,\n> 2 rad/ms)", np.mean(met["hf"], axis=-1), True, False),
+        ("cost J = IAE/band + 1e5 HF", np.mean(met["cost"], axis=-1), True, True),
     ]
     n_lam = len(ax_vals["lam"])
-    fig, axes = plt.subplots(len(panels), n_lam, figsize=(3.2 * n_lam + 1, 2.8 * len(panels)), squeeze=False)
-    for row, (name, data, mark) in enumerate(panels):
-        finite = data[np.isfinite(data)]
-        vmin, vmax = (finite.min(), finite.max()) if finite.size else (0, 1)
+    n_cells = len(ax_vals["gamma"]) * len(ax_vals["sigma"])
+    fontsize = 9 if n_cells <= 9 else 7
+    size = (3.4 * n_lam + 1.6, 2.9 * len(panels) + 0.6)
+    fig, axes = plt.subplots(len(panels), n_lam, figsize=size, squeeze=False, layout="constrained")
+    for row, (name, data, log, mark) in enumerate(panels):
+        ok = np.isfinite(data) & ((data > 0) if log else True)
+        shown = data[ok]
+        lo, hi = (shown.min(), shown.max()) if shown.size else (1.0, 10.0)
+        if hi <= lo:
+            lo, hi = (lo / 2, hi * 2) if log else (lo - 1, hi + 1)
+        norm = LogNorm(lo, hi) if log else Normalize(lo, hi)
+        cmap = plt.get_cmap("viridis")
         for col in range(n_lam):
             a = axes[row, col]
-            img = np.where(np.isfinite(data[:, :, col]), data[:, :, col], np.nan)
-            im = a.imshow(img, origin="lower", aspect="auto", vmin=vmin, vmax=vmax, cmap="viridis")
-            a.set_facecolor("0.8")  # grey: inf (not settled before t_dist)
-            a.set_xticks(range(len(ax_vals["sigma"])), [f"{s:.0e}" for s in ax_vals["sigma"]], fontsize=7)
-            a.set_yticks(range(len(ax_vals["gamma"])), [f"{g:.3g}" for g in ax_vals["gamma"]], fontsize=7)
-            if len(ax_vals["gamma"]) * len(ax_vals["sigma"]) <= 36:
+            img = np.where(ok[:, :, col], data[:, :, col], np.nan)
+            im = a.imshow(img, origin="lower", aspect="auto", norm=norm, cmap=cmap)
+            a.set_facecolor("0.8")  # grey: inf (not settled before t_dist, or diverged)
+            a.set_xticks(range(len(ax_vals["sigma"])), [f"{s:.0e}" for s in ax_vals["sigma"]], fontsize=8)
+            a.set_yticks(range(len(ax_vals["gamma"])), [f"{g:.3g}" for g in ax_vals["gamma"]], fontsize=8)
+            if n_cells <= 36:
                 for i in range(img.shape[0]):
                     for j in range(img.shape[1]):
-                        nan = bool(np.isnan(img[i, j]))
-                        a.text(j, i, "inf" if nan else f"{img[i, j]:.3g}", ha="center", va="center",
-                               fontsize=6, color="k" if nan else "w")  # fmt: skip
+                        v = data[i, j, col]
+                        if np.isnan(img[i, j]):
+                            txt, color = ("inf" if np.isinf(v) else f"{v:.3g}"), "k"
+                        else:
+                            txt, color = f"{v:.3g}", text_color(cmap(norm(v)))
+                        a.text(j, i, txt, ha="center", va="center", fontsize=fontsize, color=color)
             if row == 0:
-                a.set_title(f"lambda = {ax_vals['lam'][col]:.2g}", fontsize=9)
+                a.set_title(f"lambda = {ax_vals['lam'][col]:.2g}", fontsize=10)
             if col == 0:
-                a.set_ylabel(f"{name}\ngamma", fontsize=8)
-            if row == len(panels) - 1:
-                a.set_xlabel("sigma", fontsize=8)
+                a.set_ylabel("gamma", fontsize=9)
+            a.set_xlabel("sigma", fontsize=9)
             if (
                 mark
                 and tuned is not None
                 and col == int(np.argmin(np.abs(np.log(ax_vals["lam"]) - np.log(tuned["best"]["lam"]))))
             ):
+                b = tuned["best"]
                 lg, ls = np.log(ax_vals["gamma"]), np.log(ax_vals["sigma"])
-                x = np.interp(np.log(tuned["best"]["sigma"]), ls, np.arange(len(ls)))
-                y = np.interp(np.log(tuned["best"]["gamma"]), lg, np.arange(len(lg)))
-                a.plot(x, y, "r*", ms=12, label="adam")
-                a.legend(fontsize=7, loc="upper left")
-        fig.colorbar(im, ax=axes[row].tolist(), shrink=0.8)
+                x = np.interp(np.log(b["sigma"]), ls, np.arange(len(ls)))  # clamped to the grid's edge
+                y = np.interp(np.log(b["gamma"]), lg, np.arange(len(lg)))
+                label = (
+                    f"adam best: gamma {b['gamma']:.3g}, sigma {b['sigma']:.2g}, lambda {b['lam']:.2g}\n"
+                    f"(nearest lambda column); cost {b['cost']:.3g} on its {n_tune} tuning "
+                    f"scenario{'s' if n_tune > 1 else ''}"
+                )
+                a.plot(x, y, "r*", ms=13, mec="w", label=label)
+                a.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.28), frameon=False)
+        cb = fig.colorbar(im, ax=axes[row].tolist(), shrink=0.9, pad=0.02)
+        cb.set_label(name, fontsize=9)
+        if log:
+            cb.ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+            two_five = FuncFormatter(
+                lambda v, _: f"{v:g}" if round(v / 10 ** np.floor(np.log10(v))) in (2, 5) else ""
+            )
+            # minor labels (2x, 5x) only within ~1.5 decades
+            cb.ax.yaxis.set_minor_formatter(two_five if hi / lo < 30 else NullFormatter())
+    fig.suptitle(
+        f"Dense sweep of MR-MRAC: {result['closed_loops']} closed loops of {result['horizon_ms']:g} ms, "
+        f"mean over {n_scen} disturbance scenario{'s' if n_scen > 1 else ''} (settling: worst); "
+        "grey 'inf': not settled before t_dist",
+        fontsize=10,
+    )
     out.mkdir(parents=True, exist_ok=True)
     path = out / "mrmrac_sweep.png"
     fig.savefig(path, dpi=100, bbox_inches="tight")

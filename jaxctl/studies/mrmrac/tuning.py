@@ -129,23 +129,41 @@ def summary_table(result: dict[str, Any], tuned: dict[str, Any] | None, best: di
 
 def plot_tuning(tuned: dict[str, Any], best: dict[str, Any], out: Path) -> Path:
     """``mrmrac_tuning.png``: cost and parameters along the adam iterations vs the best grid point."""
-    import matplotlib
+    from matplotlib.ticker import FuncFormatter
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from .._plotting import pyplot
 
+    plt = pyplot()
     h = tuned["history"]
     it = np.arange(len(h))
-    fig, axes = plt.subplots(1, 4, figsize=(15, 3.2))
-    for a, key, log in zip(axes, ("cost", "gamma", "sigma", "lam"), (True, True, True, True)):
-        a.plot(it, [x[key] for x in h], "o-", ms=3, label="adam")
-        a.axhline(best[key], color="k", ls="--", label="best grid point")
-        a.set_title(key)
-        a.set_xlabel("iteration")
-        if log:
-            a.set_yscale("log")
+    n = tuned.get("scenarios")
+    on = f"mean over {n} scenario{'s' if n != 1 else ''}" if n is not None else "mean over the scenarios"
+    finite = [i for i, x in enumerate(h) if math.isfinite(x["cost"])]
+    k_best = min(finite, key=lambda i: h[i]["cost"]) if finite else 0
+    panels = (
+        ("cost", f"cost J = IAE/band + 1e5 HF\n({on})", "J"),
+        ("gamma", "gamma (rate scale: Lambda of eq. 32)", "gamma"),
+        ("sigma", "sigma (leakage, eqs. 9, 13)", "sigma"),
+        ("lam", "lambda (filter cut-off, eq. 10)", "lambda [1/ms]"),
+    )
+    fig, axes = plt.subplots(1, 4, figsize=(15, 3.6), layout="constrained")
+    plain = FuncFormatter(lambda v, _: f"{v:.3g}")
+    for a, (key, title, ylabel) in zip(axes, panels):
+        a.plot(it, [x[key] for x in h], "o-", ms=3, color="C0", label="adam iterate")
+        a.plot(k_best, h[k_best][key], "*", ms=12, color="C3", mec="w", label="adam best (returned)")
+        a.axhline(best[key], color="k", ls="--", label="best grid point (same scenarios)")
+        a.set_title(title, fontsize=10)
+        a.set_xlabel("adam iteration")
+        a.set_ylabel(ylabel)
+        a.set_yscale("log")
+        a.yaxis.set_major_formatter(plain)
+        lo, hi = a.get_ylim()
+        a.yaxis.set_minor_formatter(plain if hi / lo < 10 else FuncFormatter(lambda v, _: ""))
+        a.tick_params(axis="y", which="minor", labelsize=7)
+        a.set_xticks(it if len(it) <= 16 else it[:: max(1, len(it) // 8)])
         a.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
+    fig.suptitle("Gradient tuning of MR-MRAC: adam on (ln gamma, ln sigma, ln lambda), log axes", fontsize=10)
     out.mkdir(parents=True, exist_ok=True)
     path = out / "mrmrac_tuning.png"
     fig.savefig(path, dpi=100, bbox_inches="tight")

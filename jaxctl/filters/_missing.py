@@ -1,46 +1,14 @@
-"""Argument checks and missing-sample filling shared by the low-rank filters (raise before tracing)."""
+"""Masks, weights and missing-sample filling of the low-rank filters (checked before tracing)."""
 
 from __future__ import annotations
-
-import operator
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-__all__ = ["as_float_array", "check_int", "concrete", "fill_missing", "mask_and_weights"]
+from .._internal.checks import concrete_array as concrete
 
-
-def concrete(a) -> np.ndarray | None:
-    """``a`` as a NumPy array, or ``None`` when it is a tracer (inside ``jit``/``grad``/``vmap``)."""
-    try:
-        return np.asarray(a)
-    except (jax.errors.TracerArrayConversionError, jax.errors.ConcretizationTypeError):
-        return None
-
-
-def as_float_array(x, name: str = "x", min_ndim: int = 1) -> jax.Array:
-    """``x`` as a real floating JAX array (integers become the default float dtype)."""
-    x = jnp.asarray(x)
-    if jnp.issubdtype(x.dtype, jnp.complexfloating) or x.dtype == bool:
-        raise ValueError(f"{name} must be real, got dtype {x.dtype}")
-    if not jnp.issubdtype(x.dtype, jnp.floating):
-        x = x.astype(jnp.zeros(0).dtype)
-    if x.ndim < min_ndim:
-        raise ValueError(f"{name} must have at least {min_ndim} dimension(s), got shape {x.shape}")
-    return x
-
-
-def check_int(value, name: str, low: int, high: int | None = None) -> int:
-    """``value`` as a Python int in ``[low, high]`` or a ``ValueError`` naming the bounds."""
-    try:
-        v = operator.index(value)
-    except TypeError:
-        raise ValueError(f"{name} must be an integer, got {value!r}") from None
-    if v < low or (high is not None and v > high):
-        bound = f">= {low}" if high is None else f"in [{low}, {high}]"
-        raise ValueError(f"{name} must be {bound}, got {v}")
-    return v
+__all__ = ["fill_missing", "mask_and_weights"]
 
 
 def _broadcast(a, shape, name: str) -> jax.Array:
