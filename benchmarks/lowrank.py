@@ -16,7 +16,7 @@ difference from the NumPy result over the timed sample.
     python benchmarks/lowrank.py [--series 1000] [--baseline-sample 100] [--repeats 3] [--ranks 1 2 6]
         [--cores {1,all}] [--json]
 
-``--cores 1`` pins the whole run to one core (see ``_cores``): NumPy and jaxctl then both run on one
+``--cores 1`` pins the whole run to one core (see ``_common``): NumPy and jaxctl then both run on one
 core, where both are faster on the 2-core machines of this project. Measured (December 2026, median of
 5, one core): NumPy 1.34-2.0 s; the default 17.9x at rank 1 (the study's LRF), 15.8x at rank 2, 6.9x at
 rank 6 (``"eigh"``, bound by LAPACK: ~10 us per 12 x 12 matrix, 75 % of the time); all within 2.3e-13
@@ -25,14 +25,11 @@ of NumPy. Both cores of a quiet machine (``--repeats 7``, previous session): 13.
 
 from __future__ import annotations
 
-import argparse
 import functools
-import statistics
 import sys
 import time
-from pathlib import Path
 
-from _cores import add_cores_argument, apply_cores_option, describe
+from _common import apply_cores_option
 
 CORES = apply_cores_option()  # before NumPy and JAX start their threads
 
@@ -41,13 +38,12 @@ import jax  # noqa: E402
 jax.config.update("jax_enable_x64", True)
 
 import numpy as np  # noqa: E402
+from _common import benchmark_parser, describe, interleaved_medians, print_result, reference_module  # noqa: E402
 
-from jaxctl._internal.report import dumps, format_table  # noqa: E402
 from jaxctl.filters import hankel_lowrank  # noqa: E402
 from jaxctl.filters._hankel import SUBSPACE_MAX_RANK  # noqa: E402
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "filters"))
-from cadzow_reference import cadzow_numpy  # noqa: E402
+cadzow_numpy = reference_module("filters/cadzow_reference").cadzow_numpy  # the tests' NumPy reference
 
 LENGTH, WINDOW, ITERS = 300, 12, 20
 RANKS = (1, 2, 6)  # 6: the pose pipeline's LRF-2D/3D default
@@ -69,28 +65,11 @@ def trajectories(n: int, rank: int, seed: int = 0) -> np.ndarray:
     return clean + 0.2 * rng.standard_normal((n, LENGTH))
 
 
-def interleaved_medians(fns: dict, repeats: int) -> dict:
-    """Median wall time in seconds of each of ``fns`` (compiled), timed in turn ``repeats`` rounds.
-
-    Interleaving keeps the ratios fair when the load on a shared machine drifts during the run.
-    """
-    times = {name: [] for name in fns}
-    for _ in range(repeats):
-        for name, fn in fns.items():
-            start = time.perf_counter()
-            fn()
-            times[name].append(time.perf_counter() - start)
-    return {name: statistics.median(t) for name, t in times.items()}
-
-
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = benchmark_parser(__doc__, cores=True)
     parser.add_argument("--series", type=int, default=1000)
     parser.add_argument("--baseline-sample", type=int, default=100)
-    parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--ranks", type=int, nargs="+", default=list(RANKS))
-    parser.add_argument("--json", action="store_true")
-    add_cores_argument(parser)
     args = parser.parse_args(argv)
     sample = min(args.baseline_sample, args.series)
     figures, rows = {"series": args.series, "length": LENGTH, "window": WINDOW, "iterations": ITERS}, []
@@ -126,16 +105,12 @@ def main(argv=None) -> int:
             figures[f"rank{rank}_{method}_speedup"] = t_ref / t
     figures["devices"] = len(jax.devices())
     figures["cores"] = describe(CORES)
-    if args.json:
-        print(dumps(figures))
-        return 0
     title = (
         f"Cadzow low-rank filter, {args.series} series x {LENGTH} samples, window {WINDOW}, "
         f"{ITERS} iterations, float64, median of {args.repeats}, {describe(CORES)}"
     )
     headers = ["tool", "rank", "total s", "us / series", "speedup", "max |diff| vs NumPy"]
-    print(format_table(headers, rows, title))
-    return 0
+    return print_result(args.json, figures, headers, rows, title)
 
 
 if __name__ == "__main__":

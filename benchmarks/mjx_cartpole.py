@@ -20,7 +20,6 @@ over the timed sample's trajectories. ``--json`` prints the figures as one JSON 
 
 from __future__ import annotations
 
-import argparse
 import sys
 import time
 
@@ -30,8 +29,8 @@ jax.config.update("jax_enable_x64", True)
 
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
+from _common import benchmark_parser, median_time, print_result  # noqa: E402
 
-from jaxctl._internal.report import dumps, format_table, median_time  # noqa: E402
 from jaxctl.plants._mjx import CARTPOLE_MJCF, _import_mujoco, cartpole_mjx  # noqa: E402
 
 _import_mujoco()  # mujoco-mjx's import notes go to stderr, keeping the --json output clean
@@ -81,12 +80,10 @@ def c_rollout(m, x0, us):
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = benchmark_parser(__doc__)
     parser.add_argument("--rollouts", type=int, default=1024)
     parser.add_argument("--steps", type=int, default=1000)
     parser.add_argument("--baseline-sample", type=int, default=256)
-    parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
 
     x0, us = workload(args.rollouts, args.steps)
@@ -133,17 +130,13 @@ def main(argv=None) -> int:
         "max_abs_state_deviation_mjx_vs_c_loop": dev_mjx,
         "max_abs_state_deviation_c_rollout_vs_c_loop": dev_c,
     }
-    if args.json:
-        print(dumps(figures))
-        return 0
     headers = ["tool", "total s", "ns / step", "speedup vs loop", "first call s", "max |dx| vs loop"]
     title = (
         f"MJX cart-pole: {args.rollouts} rollouts x {args.steps} steps (dt {plant.dt} s, float64, "
         f"{jax.devices()[0].platform}), median of {args.repeats}; "
         f"ratio C loop / MJX = {t_loop / t_mjx:.3g}"
     )
-    print(format_table(headers, rows, title))
-    return 0
+    return print_result(args.json, figures, headers, rows, title)
 
 
 if __name__ == "__main__":

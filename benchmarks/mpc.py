@@ -25,12 +25,10 @@ Usage: ``python benchmarks/mpc.py [--scenarios 256] [--steps 30] [--repeats 3] [
 
 from __future__ import annotations
 
-import argparse
 import functools
 import sys
-from pathlib import Path
 
-from _cores import add_cores_argument, apply_cores_option, describe
+from _common import apply_cores_option
 
 CORES = apply_cores_option()  # before NumPy and JAX start their threads
 
@@ -40,17 +38,23 @@ jax.config.update("jax_enable_x64", True)
 
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "solvers"))
-import qp_data  # noqa: E402
+from _common import (  # noqa: E402
+    apply_keep_memory,
+    benchmark_parser,
+    describe,
+    median_time,
+    print_result,
+    progress,
+    reference_module,
+)
 
 import jaxctl  # noqa: E402
-from jaxctl._internal.report import dumps, format_table, median_time  # noqa: E402
 from jaxctl.controllers import condensed_mpc, linear_mpc  # noqa: E402
 from jaxctl.controllers._mpc import MPC_SETTINGS  # noqa: E402
 from jaxctl.solvers import QPStatus  # noqa: E402
 
-KEEP_MEMORY = "--keep-memory" in sys.argv and jaxctl.keep_freed_memory()
+KEEP_MEMORY = apply_keep_memory()
+qp_data = reference_module("solvers/qp_data")  # the four-tank model and the reference QP solve
 
 A4, B4 = qp_data.FOUR_TANK_A, qp_data.FOUR_TANK_B
 X_MIN, X_MAX, U_MAX = qp_data.FOUR_TANK_X_MIN, qp_data.FOUR_TANK_X_MAX, qp_data.FOUR_TANK_U_MAX
@@ -144,30 +148,25 @@ def jaxctl_closed_loops(settings, steps):
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = benchmark_parser(__doc__, cores=True, keep_memory=True)
     ap.add_argument("--scenarios", type=int, default=256)
     ap.add_argument("--steps", type=int, default=30)
-    ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--reference", type=int, default=16, help="scenarios checked against the reference")
-    add_cores_argument(ap)
-    ap.add_argument("--keep-memory", action="store_true",
-                    help="glibc malloc keeps freed memory (jaxctl.keep_freed_memory)")  # fmt: skip
-    ap.add_argument("--json", action="store_true", help="print the figures as one JSON object")
     args = ap.parse_args(argv)
     x0s = initial_states(args.scenarios)
     n_ref = min(args.reference, args.scenarios)
-    print(f"reference closed loops ({n_ref} scenarios) ...", file=sys.stderr, flush=True)
+    progress(f"reference closed loops ({n_ref} scenarios) ...")
     u_ref = reference_closed_loops(x0s[:n_ref], args.steps)
     n_qp = args.scenarios * args.steps
     rows = []
     for name, eps in OSQP_ROWS.items():
-        print(f"timing {name} ...", file=sys.stderr, flush=True)
+        progress(f"timing {name} ...")
         moves, failed = osqp_closed_loops(x0s, args.steps, eps)
         t = median_time(lambda eps=eps: osqp_closed_loops(x0s, args.steps, eps), args.repeats)
         rows.append([name, 1e6 * t / n_qp, 1.0 - failed, float(np.abs(moves[:n_ref] - u_ref).max())])
     x0j = jnp.asarray(x0s)
     for name, settings in JAXCTL_ROWS.items():
-        print(f"compiling and timing {name} ...", file=sys.stderr, flush=True)
+        progress(f"compiling and timing {name} ...")
         run = jaxctl_closed_loops(settings, args.steps)
         moves, status = jax.block_until_ready(run(x0j))
         t = median_time(lambda run=run: jax.block_until_ready(run(x0j)), args.repeats)
@@ -176,17 +175,12 @@ def main(argv=None) -> int:
     t_osqp = rows[0][1]
     rows = [r + [t_osqp / r[1]] for r in rows]
     headers = ["solver", "us / QP", "solved", "max |u - u_ref|", "ratio"]
-    if args.json:
-        table = [dict(zip(headers, r, strict=True)) for r in rows]
-        print(dumps({"rows": table, "cores": describe(CORES), "keep_memory": KEEP_MEMORY,
-                     "scenarios": args.scenarios, "steps": args.steps}))  # fmt: skip
-        return 0
-    memory = ", freed memory kept (glibc malloc)" if KEEP_MEMORY else ""
+    figures = {"rows": [dict(zip(headers, r, strict=True)) for r in rows], "cores": describe(CORES),
+               "keep_memory": KEEP_MEMORY, "scenarios": args.scenarios, "steps": args.steps}  # fmt: skip
     title = (f"Four-tank linear MPC in closed loop: {args.scenarios} scenarios x {args.steps} samples, "
-             f"N = 20, float64, {describe(CORES)}{memory}, median of {args.repeats}; "
+             f"N = 20, float64, {describe(CORES, KEEP_MEMORY)}, median of {args.repeats}; "
              f"u_ref on {n_ref} scenarios")  # fmt: skip
-    print(format_table(headers, rows, title))
-    return 0
+    return print_result(args.json, figures, headers, rows, title)
 
 
 if __name__ == "__main__":

@@ -78,10 +78,12 @@ import subprocess
 import sys
 import time
 
-if "--cpu-devices" in sys.argv:  # before JAX creates its CPU client
-    _n = sys.argv[sys.argv.index("--cpu-devices") + 1]
+from _common import early_option
+
+_n = early_option("--cpu-devices", "")  # before JAX creates its CPU client
+if _n:
     os.environ["XLA_FLAGS"] = f"{os.environ.get('XLA_FLAGS', '')} --xla_force_host_platform_device_count={_n}"
-_w = sys.argv[sys.argv.index("--vector-width") + 1] if "--vector-width" in sys.argv else "512"
+_w = early_option("--vector-width", "512")
 if _w != "0":  # XLA:CPU vectorises for 256 bits by default; 512 uses AVX-512 where there is one
     os.environ["XLA_FLAGS"] = f"{os.environ.get('XLA_FLAGS', '')} --xla_cpu_prefer_vector_width={_w}"
 
@@ -92,6 +94,7 @@ if "--float32-worker" not in sys.argv:
 
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
+from _common import benchmark_parser, print_result, progress  # noqa: E402
 from mrac_loops import (  # noqa: E402
     BLOCKS,
     BlockLoop,
@@ -103,7 +106,6 @@ from mrac_loops import (  # noqa: E402
 
 import jaxctl  # noqa: E402
 from jaxctl._internal.fastmath import sin as vector_sin  # noqa: E402
-from jaxctl._internal.report import dumps, format_table  # noqa: E402
 from jaxctl.plants import PLASMA_U_MAX, PLASMA_U_MIN  # noqa: E402
 from jaxctl.studies import mrmrac as M  # noqa: E402
 from jaxctl.studies.mrmrac import sweep as S  # noqa: E402
@@ -216,7 +218,7 @@ def float32_worker(idx: list[int]) -> None:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = benchmark_parser(__doc__, repeats=1, repeats_help="timed runs of each jaxctl row (median)")
     parser.add_argument("--scenarios", type=int, default=10_000)
     parser.add_argument("--sample", type=int, default=8, help="scenarios timed with solve_ivp")
     parser.add_argument("--chunks", default="512", help="sweep chunk sizes tried (continuous, vmap)")
@@ -224,8 +226,6 @@ def main(argv=None) -> int:
     parser.add_argument("--rtols", default="1e-3,1e-5,1e-7,1e-9,1e-11")
     parser.add_argument("--cpu-devices", type=int, default=1, help="CPU devices sweep shards over")
     parser.add_argument("--vector-width", type=int, default=512, help="XLA:CPU preferred vector width (bits)")
-    parser.add_argument("--repeats", type=int, default=1, help="timed runs of each jaxctl row (median)")
-    parser.add_argument("--json", action="store_true")
     parser.add_argument("--float32-worker", default=None, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.float32_worker is not None:
@@ -234,7 +234,7 @@ def main(argv=None) -> int:
     n = args.scenarios
     b = batch(n)
     idx = np.unique(np.linspace(0, n - 1, args.sample).round().astype(int)).tolist()
-    say = (lambda m: None) if args.json else (lambda m: print(m, file=sys.stderr))
+    say = functools.partial(progress, quiet=args.json)  # progress on stderr, silent with --json
 
     # Reference and solve_ivp at each tolerance on the sample.
     ref = np.stack([solve(b["theta"][i], b["scenario"][i], 1e-12, "DOP853") for i in idx])
@@ -354,15 +354,14 @@ def main(argv=None) -> int:
         figures["float32"] = {"failed": proc.stderr[-2000:]}
     best = min((v for k, v in figures["jaxctl"].items() if k.startswith("continuous")), key=lambda v: v["s"])
     figures["best_speedup_continuous"] = best["speedup"]
-    if args.json:
-        print(dumps(figures))
-        return 0
     head = ["tool", "total s", "CPU s", "compile s", "error vs ref", "matching rtol",
             "solve_ivp s (extrap.)", "speedup", "speedup CPU s"]  # fmt: skip
     title = (f"MR-MRAC plasma spray: {n} closed loops x {STEPS} steps of {M.DT} ms, float64, after "
              f"compilation; error = worst block-relative final-state deviation from DOP853 rtol 1e-12 on "
              f"{len(idx)} scenarios")  # fmt: skip
-    print(format_table(head, rows, title))
+    print_result(args.json, figures, head, rows, title)
+    if args.json:
+        return 0
     if any(v["more_accurate_than_all_rtols"] for v in figures["jaxctl"].values()):
         print("(*) more accurate than solve_ivp at every tested rtol: that speedup is a lower bound")
     for key, v in figures["jaxctl"].items():

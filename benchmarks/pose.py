@@ -23,10 +23,8 @@ minimum, 0.18 px^2 higher). The vmapped LM before :func:`jaxctl.solvers.levenber
 
 from __future__ import annotations
 
-import argparse
 import sys
 import time
-from pathlib import Path
 
 import jax
 
@@ -34,15 +32,14 @@ jax.config.update("jax_enable_x64", True)
 
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
+from _common import benchmark_parser, median_time, print_result, reference_module  # noqa: E402
 from scipy.optimize import least_squares  # noqa: E402
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "pose"))
-from pose_reference import rotation, stereo_residual  # noqa: E402
-
-from jaxctl._internal.report import dumps, format_table, median_time  # noqa: E402
 from jaxctl.pose import BODY, body_model, fit_body, fit_limbs, kabsch, puppet, triangulate, walker, zed2  # noqa: E402
 from jaxctl.pose._puppet2 import BEND, LIMB_NAMES, ROOT_ROWS, _limb_init  # noqa: E402
 
+_reference = reference_module("pose/pose_reference")  # the tests' NumPy reference of the model
+rotation, stereo_residual = _reference.rotation, _reference.stereo_residual
 LIMB_JOINTS = ((3, 4), (6, 7), (10, 11), (13, 14))
 
 
@@ -106,11 +103,9 @@ def scipy_fits(cam, ul, ur, sample):
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = benchmark_parser(__doc__)
     ap.add_argument("--frames", type=int, default=1000)
     ap.add_argument("--baseline-sample", type=int, default=100)
-    ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
     cam = zed2()
     ul, ur = frames(args.frames)
@@ -139,20 +134,15 @@ def main(argv=None) -> int:
         "body_converged": float(np.mean(np.asarray(body.status) == 0)),
         "limbs_converged_or_stalled": float(np.mean(np.isin(np.asarray(limbs.status), (0, 3)))),
     }
-    if args.json:
-        print(dumps(result))
-        return 0
     rows = [
         ["jaxctl batched LM", t_jax, jax_cost, 1.0],
         [f"scipy lm per frame (x{args.frames // n} from {n})", t_scipy, scipy_cost, t_scipy / t_jax],
     ]
-    print(
-        format_table(
-            ["method", "seconds", "cost on sample px^2", "speedup"],
-            rows,
-            f"Puppet-II fits of {args.frames} frames (body + 4 limbs), {result['device']}",
-        )
-    )
+    headers = ["method", "seconds", "cost on sample px^2", "speedup"]
+    title = f"Puppet-II fits of {args.frames} frames (body + 4 limbs), {result['device']}"
+    print_result(args.json, result, headers, rows, title)
+    if args.json:
+        return 0
     rel = (jax_cost - scipy_cost) / scipy_cost
     print(f"speedup {result['speedup']:.1f}x (goal 20x); cost {jax_cost:.3f} vs scipy {scipy_cost:.3f} px^2 "
           f"({100 * rel:+.3f} %, goal: equal or lower)")  # fmt: skip

@@ -36,25 +36,24 @@ a repeated kernel).
 
 from __future__ import annotations
 
-import argparse
-import os
 import sys
 import time
 
+from _common import limit_blas_threads
+
 # NumPy's threaded BLAS next to JAX's thread pool makes lsmr's many small dot products ~8x slower on
 # a multi-core CPU; one BLAS thread is the fast setting for this problem (set before NumPy loads).
-for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ.setdefault(_var, "1")
+limit_blas_threads(override=False)
 
 import jax  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 
 import numpy as np  # noqa: E402
+from _common import benchmark_parser, print_result  # noqa: E402
 from scipy.optimize import least_squares  # noqa: E402
 from scipy.sparse import lil_matrix  # noqa: E402
 
-from jaxctl._internal.report import dumps, format_table  # noqa: E402
 from jaxctl.pose import BONES, bone_length_cv, mpjpe, reconstruct, walker, zed2  # noqa: E402
 from jaxctl.studies.pose import CONFIGS  # noqa: E402
 
@@ -165,11 +164,10 @@ def _score(P, truth):
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = benchmark_parser(__doc__, repeats=None)
     ap.add_argument("--frames", type=int, default=210)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--noise-px", type=float, default=1.0)
-    ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
     cam = zed2()
     w = walker(args.frames, cam, noise_px=args.noise_px, seed=args.seed)
@@ -204,15 +202,11 @@ def main(argv=None) -> int:
         seconds = time.perf_counter() - start
         add(f"jaxctl reconstruct, {label}: puppet-II stage", rec.stages["puppet"], seconds)
         add(f"jaxctl reconstruct, {label}: final (SARF)", rec.stages["sarf"], seconds)
-    if args.json:
-        print(dumps(result))
-        return 0
     title = (
         f"Synthetic walker, {args.frames} frames, {args.noise_px:g} px noise, seed {args.seed}: "
         "anipose-style baseline vs jaxctl.pose.reconstruct"
     )
-    print(format_table(["method", "MPJPE m", "bone CV", "seconds"], rows, title))
-    return 0
+    return print_result(args.json, result, ["method", "MPJPE m", "bone CV", "seconds"], rows, title)
 
 
 if __name__ == "__main__":

@@ -25,23 +25,19 @@ Usage: ``python benchmarks/qp.py [--json] [--sets abc] [--repeats 3] [--baseline
 ``--baselines`` picks the comparison rows of set (a) (comma list of osqp, clarabel, qpax, jaxopt, or
 ``all``); the default leaves out jaxopt, whose row alone takes ~14 min on 2 cores (see
 ``_jax_rows``). OSQP runs always: it defines the ratio column. ``--cores 1`` pins the whole run (jaxctl
-and the baselines) to one CPU core (see ``_cores``). ``--keep-memory`` makes glibc's malloc keep
+and the baselines) to one CPU core (see ``_common``). ``--keep-memory`` makes glibc's malloc keep
 freed memory for the whole run (``jaxctl.keep_freed_memory``; the baselines run in the same
 process): XLA's per-call buffers then stop page-faulting (~10,000 faults per call of set (a)).
 """
 
 from __future__ import annotations
 
-import argparse
-import json
 import sys
 import time
-from pathlib import Path
 
-from _cores import add_cores_argument, apply_cores_option, describe
+from _common import apply_cores_option
 
 CORES = apply_cores_option()  # before NumPy and JAX start their threads
-KEEP_MEMORY = "--keep-memory" in sys.argv  # applied below, before the first large arrays
 
 import jax  # noqa: E402
 
@@ -49,14 +45,21 @@ jax.config.update("jax_enable_x64", True)
 
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
+from _common import (  # noqa: E402
+    apply_keep_memory,
+    benchmark_parser,
+    describe,
+    dumps,
+    interleaved_medians,
+    median_time,
+    progress,
+    reference_module,
+)
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "solvers"))
-import qp_data  # noqa: E402
-
-from jaxctl import keep_freed_memory  # noqa: E402
 from jaxctl.solvers import QPProblem, QPSettings, QPStatus, solve_qp  # noqa: E402
 
-KEEP_MEMORY = KEEP_MEMORY and keep_freed_memory()
+KEEP_MEMORY = apply_keep_memory()  # before the first large arrays
+qp_data = reference_module("solvers/qp_data")  # the QP sets, four-tank QPs and reference solves
 
 #: Comparison rows of set (a) run by default (``--baselines``); jaxopt only on request.
 BASELINES = ("osqp", "clarabel", "qpax", "jaxopt")
@@ -77,17 +80,8 @@ def _optional(name):
     try:
         return __import__(name)
     except ImportError:
-        print(f"note: {name} is not installed; its rows are skipped", file=sys.stderr)
+        progress(f"note: {name} is not installed; its rows are skipped")
         return None
-
-
-def _median_time(fn, repeats):
-    ts = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        fn()
-        ts.append(time.perf_counter() - t)
-    return float(np.median(ts))
 
 
 def _row(workload, solver, t_per_qp, iters, success, dev):
@@ -120,14 +114,14 @@ def _osqp_loop(problems, repeats, **kw):
         return xs, its, ok
 
     out = run()
-    return _median_time(run, repeats) / len(problems), out
+    return median_time(run, repeats) / len(problems), out
 
 
 def _clarabel_loop(problems, repeats):
     def run():
         return [qp_data.clarabel_solve(*p, tol=1e-8) for p in problems]
 
-    return _median_time(run, repeats) / len(problems), run()
+    return median_time(run, repeats) / len(problems), run()
 
 
 def _jax_rows(P, q, A, l, u, x_ref, repeats, baselines):
@@ -144,7 +138,7 @@ def _jax_rows(P, q, A, l, u, x_ref, repeats, baselines):
 
     def timed(name, f, args, get, repeats=repeats):
         out = jax.block_until_ready(f(*args))
-        t = _median_time(lambda: jax.block_until_ready(f(*args)), repeats) / n_qp
+        t = median_time(lambda: jax.block_until_ready(f(*args)), repeats) / n_qp
         x, it, ok = (np.asarray(v) for v in get(out))
         dev = float(np.abs(x.astype(np.float64) - x_ref).max())
         row = _row("a", name, t, float(np.mean(it)), float(np.mean(ok)), dev)
@@ -214,12 +208,9 @@ def bench_a(repeats, baselines=DEFAULT_BASELINES, n_qp=1024):
         calls[name] = lambda f=f, data=data: jax.block_until_ready(f(data))
     # round robin over the variants (each call takes well under a second), so that a slow spell of
     # the machine hits every row alike; three times the repeats of the baselines
-    times = {name: [] for name in calls}
-    for _ in range(3 * repeats):
-        for name, call in calls.items():
-            times[name].append(_median_time(call, 1))
+    times = interleaved_medians(calls, 3 * repeats)
     for name, sol in sols.items():
-        t = float(np.median(times[name])) / n_qp
+        t = times[name] / n_qp
         ok = float(np.mean(np.asarray(sol.status) == int(QPStatus.SUCCESS)))
         dev = float(np.abs(np.asarray(sol.x, np.float64) - x_ref).max())
         it = np.asarray(sol.iterations)
@@ -261,7 +252,7 @@ def bench_b(repeats):
     for probs in groups.values():
         stacked = QPProblem(*(jnp.asarray(np.stack(v)) for v in zip(*probs, strict=True)))
         sol = jax.block_until_ready(f(stacked))
-        total_t += _median_time(lambda st=stacked: jax.block_until_ready(f(st)), repeats)
+        total_t += median_time(lambda st=stacked: jax.block_until_ready(f(st)), repeats)
         x_ref = np.stack([qp_data.clarabel_solve(*p)[0] for p in probs])
         iters += list(np.asarray(sol.iterations))
         ok += int(np.sum(np.asarray(sol.status) == int(QPStatus.SUCCESS)))
@@ -290,7 +281,7 @@ def bench_c(repeats):
         x_ref, _, st_ref, _ = qp_data.clarabel_solve(P, q, A, l, u)
         t_c += time.perf_counter() - t0
         sol = jax.block_until_ready(solve_qp(prob, s))
-        t_j += _median_time(lambda p=prob: jax.block_until_ready(solve_qp(p, s)), repeats)
+        t_j += median_time(lambda p=prob: jax.block_until_ready(solve_qp(p, s)), repeats)
         it_j.append(int(sol.iterations))
         solved = int(sol.status) == int(QPStatus.SUCCESS)
         ok_j += solved
@@ -311,18 +302,12 @@ def bench_c(repeats):
     ]
 
 
-def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--json", action="store_true", help="print the figures as one JSON object")
+def main(argv=None) -> int:
+    ap = benchmark_parser(__doc__, cores=True, keep_memory=True)
     ap.add_argument("--sets", default="abc", help="workloads to run, e.g. 'a' or 'abc'")
-    ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--baselines", default=",".join(DEFAULT_BASELINES),
                     help="set (a) comparison rows: comma list of osqp, clarabel, qpax, jaxopt, or "
                     "'all' (default leaves out jaxopt, ~14 min on 2 cores)")  # fmt: skip
-    add_cores_argument(ap)
-    ap.add_argument("--keep-memory", action="store_true",
-                    help="glibc malloc keeps freed memory (jaxctl.keep_freed_memory) for the whole "
-                    "run: repeated calls stop page-faulting")  # fmt: skip
     args = ap.parse_args(argv)
     baselines = parse_baselines(args.baselines)
     rows = []
@@ -333,11 +318,10 @@ def main(argv=None):
     if "c" in args.sets and qp_data.MM_DIR.is_dir():
         rows += bench_c(args.repeats)
     if args.json:
-        print(json.dumps({"rows": rows, "device": str(jax.devices()[0]), "cores": describe(CORES),
-                          "keep_memory": KEEP_MEMORY}))  # fmt: skip
-        return
-    memory = ", freed memory kept (glibc malloc)" if KEEP_MEMORY else ""
-    print(f"jaxctl QP benchmark, {describe(CORES)}{memory}")
+        print(dumps({"rows": rows, "device": str(jax.devices()[0]), "cores": describe(CORES),
+                     "keep_memory": KEEP_MEMORY}))  # fmt: skip
+        return 0
+    print(f"jaxctl QP benchmark, {describe(CORES, KEEP_MEMORY)}")
     w = max(44, *(len(r["solver"]) for r in rows))
     hdr = (
         f"{'set':3s} {'solver':{w}s} {'us/QP':>10s} {'iter':>8s} {'max it':>7s} {'success':>8s} "
@@ -349,7 +333,8 @@ def main(argv=None):
         print(f"{r['workload']:3s} {r['solver']:{w}s} {r['us_per_qp']:10.1f} {r['mean_iter']:8.1f} "
               f"{r.get('max_iter', ''):>7} {r['success']:8.3f} {r['max_dev']:9.1e} "
               f"{r.get('ratio', float('nan')):6.1f}")  # fmt: skip
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -18,7 +18,6 @@ figures as one JSON object.
 
 from __future__ import annotations
 
-import argparse
 import sys
 import time
 
@@ -28,9 +27,9 @@ jax.config.update("jax_enable_x64", True)
 
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
+from _common import benchmark_parser, median_time, print_result  # noqa: E402
 
 import jaxctl  # noqa: E402
-from jaxctl._internal.report import dumps, format_table, median_time  # noqa: E402
 from jaxctl.studies import demo  # noqa: E402
 
 
@@ -50,12 +49,10 @@ def scenarios(n: int, seed: int = 0):
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = benchmark_parser(__doc__)
     parser.add_argument("--scenarios", type=int, default=10_000)
     parser.add_argument("--baseline-sample", type=int, default=200)
-    parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--chunk", type=int, default=512, help="sweep chunk size (512: best measured here)")
-    parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
     import control
 
@@ -125,9 +122,6 @@ def main(argv=None) -> int:
         rows.append(
             [f"jaxctl sweep(simulate), {name}", t, 1e6 * t / args.scenarios, t_ref / t, first, dev, rel]
         )
-    if args.json:
-        print(dumps(figures))
-        return 0
     headers = [
         "tool",
         "total s",
@@ -141,8 +135,7 @@ def main(argv=None) -> int:
         f"Closed-loop simulation of {args.scenarios} scenarios x {demo.STEPS} steps, float64, "
         f"median of {args.repeats}, chunk {args.chunk}"
     )
-    print(format_table(headers, rows, title))
-    return 0
+    return print_result(args.json, figures, headers, rows, title)
 
 
 if __name__ == "__main__":
