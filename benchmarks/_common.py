@@ -28,7 +28,6 @@ The API:
 - output: :func:`print_result` (``--json``: the figures as one JSON object, :func:`dumps`; otherwise
   a text table, :func:`format_table`), :func:`describe` (the cores, and the memory setting, in words
   for a title), :func:`progress` (a progress line on stderr, so that stdout stays the table or JSON);
-- :func:`reference_module`: the NumPy references and data builders that live with the tests.
 
 ``--cores 1``: run a benchmark, jaxctl and its baseline alike, on one CPU core. Call
 :func:`apply_cores_option` at the top of the script, before NumPy and JAX are imported: it reads
@@ -45,14 +44,11 @@ figure.
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import os
 import statistics
 import sys
 import time
 from collections.abc import Callable, Sequence
-from pathlib import Path
-from types import ModuleType
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:  # at run time imported on first use (see __getattr__): they import NumPy
@@ -73,7 +69,6 @@ __all__ = [
     "median_time",
     "print_result",
     "progress",
-    "reference_module",
 ]
 
 CHOICES = ("1", "all")
@@ -86,7 +81,6 @@ KEEP_MEMORY_HELP = (
     "page-faulting"
 )
 
-TESTS = Path(__file__).resolve().parents[1] / "tests"
 
 _REPORT = ("dumps", "format_table", "median_time")
 
@@ -235,35 +229,3 @@ def print_result(
 
     print(dumps(figures) if as_json else format_table(headers, rows, title))
     return 0
-
-
-# --- references that live with the tests -----------------------------------------------------------
-
-
-def reference_module(relpath: str) -> ModuleType:
-    """Import ``tests/<relpath>.py`` (e.g. ``"solvers/qp_data"``) by its path, as its bare module name.
-
-    The NumPy references and data builders that the benchmarks share with the tests
-    (``solvers/qp_data``: QP test sets, four-tank MPC QPs, Clarabel/OSQP reference solves;
-    ``filters/cadzow_reference``; ``pose/pose_reference``) stay beside the tests that use them; this
-    loads one without putting a test folder on ``sys.path``. The module is registered under its bare
-    name, so a test that imports it by that name afterwards gets the same module, and the other way round.
-    """
-    path = TESTS / f"{relpath}.py"
-    name = path.stem
-    loaded = sys.modules.get(name)
-    if loaded is not None:
-        if Path(getattr(loaded, "__file__", "") or "").resolve() == path:
-            return loaded
-        raise ImportError(f"a different module {name!r} is already imported: {loaded!r}, not {path}")
-    spec = importlib.util.spec_from_file_location(name, path)
-    if spec is None or spec.loader is None:
-        raise ImportError(f"cannot import {path}")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module
-    try:
-        spec.loader.exec_module(module)
-    except BaseException:
-        del sys.modules[name]
-        raise
-    return module

@@ -38,12 +38,11 @@ import jax  # noqa: E402
 jax.config.update("jax_enable_x64", True)
 
 import numpy as np  # noqa: E402
-from _common import benchmark_parser, describe, interleaved_medians, print_result, reference_module  # noqa: E402
+from _common import benchmark_parser, describe, interleaved_medians, print_result  # noqa: E402
+from cadzow_reference import cadzow_numpy  # noqa: E402  (the NumPy reference of the tests)
 
 from jaxctl.filters import hankel_lowrank  # noqa: E402
 from jaxctl.filters._hankel import SUBSPACE_MAX_RANK  # noqa: E402
-
-cadzow_numpy = reference_module("filters/cadzow_reference").cadzow_numpy  # the tests' NumPy reference
 
 LENGTH, WINDOW, ITERS = 300, 12, 20
 RANKS = (1, 2, 6)  # 6: the pose pipeline's LRF-2D/3D default

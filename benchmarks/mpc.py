@@ -45,7 +45,6 @@ from _common import (  # noqa: E402
     median_time,
     print_result,
     progress,
-    reference_module,
 )
 
 import jaxctl  # noqa: E402
@@ -54,7 +53,7 @@ from jaxctl.controllers._mpc import MPC_SETTINGS  # noqa: E402
 from jaxctl.solvers import QPStatus  # noqa: E402
 
 KEEP_MEMORY = apply_keep_memory()
-qp_data = reference_module("solvers/qp_data")  # the four-tank model and the reference QP solve
+import qp_data  # noqa: E402  (the four-tank model and the reference QP solve)
 
 A4, B4 = qp_data.FOUR_TANK_A, qp_data.FOUR_TANK_B
 X_MIN, X_MAX, U_MAX = qp_data.FOUR_TANK_X_MIN, qp_data.FOUR_TANK_X_MAX, qp_data.FOUR_TANK_U_MAX

@@ -32,13 +32,13 @@ jax.config.update("jax_enable_x64", True)
 
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
-from _common import benchmark_parser, median_time, print_result, reference_module  # noqa: E402
+import pose_reference as _reference  # noqa: E402  (the NumPy reference of the model)
+from _common import benchmark_parser, median_time, print_result  # noqa: E402
 from scipy.optimize import least_squares  # noqa: E402
 
 from jaxctl.pose import BODY, body_model, fit_body, fit_limbs, kabsch, puppet, triangulate, walker, zed2  # noqa: E402
 from jaxctl.pose._puppet2 import BEND, LIMB_NAMES, ROOT_ROWS, _limb_init  # noqa: E402
 
-_reference = reference_module("pose/pose_reference")  # the tests' NumPy reference of the model
 rotation, stereo_residual = _reference.rotation, _reference.stereo_residual
 LIMB_JOINTS = ((3, 4), (6, 7), (10, 11), (13, 14))
 

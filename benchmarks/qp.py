@@ -53,13 +53,12 @@ from _common import (  # noqa: E402
     interleaved_medians,
     median_time,
     progress,
-    reference_module,
 )
 
 from jaxctl.solvers import QPProblem, QPSettings, QPStatus, solve_qp  # noqa: E402
 
 KEEP_MEMORY = apply_keep_memory()  # before the first large arrays
-qp_data = reference_module("solvers/qp_data")  # the QP sets, four-tank QPs and reference solves
+import qp_data  # noqa: E402  (the QP sets, four-tank QPs and reference solves)
 
 #: Comparison rows of set (a) run by default (``--baselines``); jaxopt only on request.
 BASELINES = ("osqp", "clarabel", "qpax", "jaxopt")

@@ -16,6 +16,11 @@ def central_difference(f, x, eps=1e-6):
     return g
 
 
+def directional_difference(f, x, d, h):
+    """Central difference of scalar ``f`` at ``x`` along the direction ``d`` with step ``h``."""
+    return (float(f(x + h * d)) - float(f(x - h * d))) / (2 * h)
+
+
 class TraceCounter:
     """Wrap a function to count how often JAX traces it (each trace precedes a compilation)."""
 

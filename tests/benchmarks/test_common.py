@@ -3,7 +3,6 @@
 import argparse
 import json
 import os
-import sys
 
 import _common
 import pytest
@@ -83,13 +82,3 @@ def test_print_result_and_progress(capsys):
     out = capsys.readouterr()
     assert out.out.splitlines()[0] == "Title" and "jaxctl" in out.out
     assert out.err == "working ...\n"
-
-
-def test_reference_module_is_the_tests_module():
-    qp_data = _common.reference_module("solvers/qp_data")
-    assert sys.modules["qp_data"] is qp_data
-    assert _common.reference_module("solvers/qp_data") is qp_data
-    import qp_data as again  # a test importing it by its bare name gets the same module
-
-    assert again is qp_data
-    assert qp_data.FOUR_TANK_A.shape == (4, 4)

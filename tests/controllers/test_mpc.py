@@ -1,21 +1,16 @@
 """Linear MPC: the condensed QP against an independent builder, LQR and Clarabel oracles, transformations."""
 
-import sys
-from pathlib import Path
-
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+import qp_data
 import scipy.linalg
 
 import jaxctl
 from jaxctl.controllers import condensed_mpc, linear_mpc
 from jaxctl.controllers._mpc import MPC_SETTINGS
 from jaxctl.solvers import QPStatus
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "solvers"))
-import qp_data  # noqa: E402
 
 A4, B4 = qp_data.FOUR_TANK_A, qp_data.FOUR_TANK_B
 X_MIN, X_MAX, U_MAX = qp_data.FOUR_TANK_X_MIN, qp_data.FOUR_TANK_X_MAX, qp_data.FOUR_TANK_U_MAX

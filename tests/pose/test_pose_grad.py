@@ -1,75 +1,15 @@
-"""Implicit derivatives of the puppet fits (jaxctl.solvers.levenberg_marquardt) vs central differences."""
+"""Implicit derivatives of the puppet fits (through jaxctl.solvers.levenberg_marquardt) vs central
+differences."""
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import directional_difference
 
 from jaxctl.pose import fit_body, fit_limbs, puppet, walker, zed2
-from jaxctl.solvers import levenberg_marquardt
 
 CAM = zed2()
-T = np.linspace(0.0, 2.0, 9)
-
-
-def _exp_residual(x, y):
-    a, b = x
-    return a * jnp.exp(b * T) - y
-
-
-def _add(x, d):
-    return x[0] + d[0], x[1] + d[1]
-
-
-@jax.jit
-def _exp_fit(y):
-    """Fit ``y ~ a exp(b t)`` from ``(1, -0.5)``; ``x = (a, b)`` (a pytree of two scalars)."""
-    x0 = (jnp.asarray(1.0), jnp.asarray(-0.5))
-    return levenberg_marquardt(_exp_residual, _add, x0, 2, y, max_iter=200, ftol=1e-15, gtol=1e-14)
-
-
-def _directional_fd(f, x, d, h):
-    return (float(f(x + h * d)) - float(f(x - h * d))) / (2 * h)
-
-
-def test_lm_implicit_gradient_matches_finite_differences():
-    rng = np.random.default_rng(0)
-    y = 2.0 * np.exp(-0.8 * T) + 0.05 * rng.normal(size=T.size)  # non-zero residual at the optimum
-
-    def f(y):
-        a, b = _exp_fit(jnp.asarray(y)).x
-        return a + 3 * b
-
-    g = jax.grad(f)(jnp.asarray(y))
-    for _ in range(3):
-        d = rng.normal(size=T.size)
-        assert float(g @ d) == pytest.approx(_directional_fd(f, y, d, 1e-4), rel=1e-6)
-    # forward mode gives the same derivative
-    d = jnp.asarray(rng.normal(size=T.size))
-    _, tangent = jax.jvp(f, (jnp.asarray(y),), (d,))
-    assert float(tangent) == pytest.approx(float(g @ d), rel=1e-10)
-    # the cost's derivative is the envelope theorem's: d/dy 1/2 ||r||^2 = -r at the optimum
-    res = _exp_fit(jnp.asarray(y))
-    a, b = res.x
-    gc = jax.grad(lambda y: _exp_fit(y).cost)(jnp.asarray(y))
-    np.testing.assert_allclose(gc, -(a * jnp.exp(b * T) - y), atol=1e-10)
-    # jit == eager
-    np.testing.assert_allclose(jax.jit(jax.grad(f))(jnp.asarray(y)), g, rtol=1e-12)
-
-
-def test_lm_gauge_direction_gets_no_derivative_and_no_nan():
-    """``res = a + b - y`` fixes only ``a + b``: the pseudo-inverse splits the change evenly."""
-
-    def residual(x, y):
-        return jnp.stack([x[0] + x[1] - y])
-
-    def solve(y):
-        x0 = (jnp.asarray(0.0), jnp.asarray(0.0))
-        return levenberg_marquardt(residual, _add, x0, 2, y).x
-
-    ga, gb = jax.jit(jax.jacrev(solve))(jnp.asarray(1.5))
-    assert np.isfinite([ga, gb]).all()
-    assert float(ga) == pytest.approx(0.5) and float(gb) == pytest.approx(0.5)
 
 
 def _frames(noise_px, seed=3, frames=(2, 3)):
@@ -91,10 +31,10 @@ def test_body_fit_gradient_in_pixels_camera_and_lengths():
 
     gu, gf, gt = jax.grad(f, (0, 1, 2))(ul, CAM.f, jnp.asarray(p.trunk))  # one compilation
     d = rng.normal(size=ul.shape)
-    assert float(jnp.sum(gu * d)) == pytest.approx(_directional_fd(f, ul, d, 1e-3), rel=1e-5)
-    fd = _directional_fd(lambda fl: f(ul, focal=fl), CAM.f, 1.0, 1e-2)
+    assert float(jnp.sum(gu * d)) == pytest.approx(directional_difference(f, ul, d, 1e-3), rel=1e-5)
+    fd = directional_difference(lambda fl: f(ul, focal=fl), CAM.f, 1.0, 1e-2)
     assert float(gf) == pytest.approx(fd, rel=1e-5)
-    fd = _directional_fd(lambda t: f(ul, trunk=t), p.trunk, 1.0, 1e-5)
+    fd = directional_difference(lambda t: f(ul, trunk=t), p.trunk, 1.0, 1e-5)
     assert float(gt) == pytest.approx(fd, rel=1e-5)
 
 
@@ -112,10 +52,10 @@ def test_limb_fit_gradient_in_pixels_and_roots():
     assert np.isfinite(gu).all() and np.isfinite(gr).all()
     d = rng.normal(size=ul.shape)
     assert float(jnp.sum(gu * d)) == pytest.approx(
-        _directional_fd(lambda u: f(u, roots), ul, d, 1e-3), rel=1e-4
+        directional_difference(lambda u: f(u, roots), ul, d, 1e-3), rel=1e-4
     )
     dr = rng.normal(size=roots.shape) * 1e-2
-    fd = _directional_fd(lambda r: f(ul, r), roots, dr, 1e-3)
+    fd = directional_difference(lambda r: f(ul, r), roots, dr, 1e-3)
     assert float(jnp.sum(gr * dr)) == pytest.approx(fd, rel=1e-4)
 
 
@@ -129,28 +69,4 @@ def test_fit_cost_gradient_in_limb_length_is_the_envelope():
         return jnp.sum(fit_limbs(CAM, ul, ur, roots, p._replace(thigh=thigh), max_iter=300).cost)
 
     g = jax.grad(cost)(jnp.asarray(p.thigh))
-    assert float(g) == pytest.approx(_directional_fd(cost, p.thigh, 1.0, 1e-6), rel=1e-4)
-
-
-def test_lm_batch_equals_vmap_and_hessian_option():
-    """The batch driver (chunks of 4, padded) gives each problem its own loop's iterates; the exact
-    Hessian option reaches the same minimum in fewer iterations."""
-    from jaxctl.solvers import levenberg_marquardt_batch
-
-    rng = np.random.default_rng(1)
-    a = rng.uniform(0.5, 3.0, 10)
-    y = a[:, None] * np.exp(-rng.uniform(0.2, 2.0, 10)[:, None] * T) + 0.05 * rng.normal(size=(10, T.size))
-    y = jnp.asarray(y)
-    x0 = (jnp.ones(10), -0.5 * jnp.ones(10))
-    ref = jax.vmap(lambda x, y: levenberg_marquardt(_exp_residual, _add, x, 2, y))(x0, y)
-    out = jax.jit(
-        lambda x, y: levenberg_marquardt_batch(lambda x, a: _exp_residual(x, a[1]), _add, x, 2, y, chunk=4)
-    )(x0, y)
-    np.testing.assert_array_equal(out.iterations, ref.iterations)
-    np.testing.assert_allclose(out.x[0], ref.x[0], rtol=1e-12)
-    np.testing.assert_allclose(out.cost, ref.cost, rtol=1e-12)
-    newton = jax.vmap(lambda x, y: levenberg_marquardt(_exp_residual, _add, x, 2, y, hessian_after=0))(x0, y)
-    np.testing.assert_allclose(newton.cost, ref.cost, rtol=1e-6)
-    assert np.all(np.asarray(newton.status) == 0) and int(jnp.sum(newton.iterations)) <= int(
-        jnp.sum(ref.iterations)
-    )
+    assert float(g) == pytest.approx(directional_difference(cost, p.thigh, 1.0, 1e-6), rel=1e-4)

@@ -1,8 +1,5 @@
 """``QPSettings.rho_estimate`` (data-based initial rho) and the benchmark's baseline selection."""
 
-import sys
-from pathlib import Path
-
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -79,7 +76,6 @@ def test_rho_estimate_cuts_four_tank_iterations_and_vmap_equals_loop():
 
 
 def test_benchmark_baseline_selection():
-    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
     import qp as bench
 
     assert bench.parse_baselines("all") == bench.BASELINES

@@ -5,7 +5,6 @@ so two compilations), in float64 and after 200 float32 iterations. The 36 small 
 problems compile once per shape and are ``slow`` (run with ``JAXCTL_SLOW=1``).
 """
 
-import os
 from collections import defaultdict
 
 import jax
@@ -14,8 +13,6 @@ import pytest
 from qp_data import MM_DIR, MPC_DIR, clarabel_solve, load_mm, load_mpc, mm_files, osqp_solve
 
 from jaxctl.solvers import QPProblem, QPSettings, QPStatus, solve_qp
-
-slow = pytest.mark.skipif(not os.environ.get("JAXCTL_SLOW"), reason="slow: set JAXCTL_SLOW=1")
 
 
 # float32_iterations: the float64 continuation must reach 1e-9 and no transient step after the
@@ -45,7 +42,7 @@ def test_mpc_set_matches_clarabel(f32_its):
 # Measured (eps_abs = eps_rel = 1e-6, max_iter 4000, no polishing): OSQP 1.1 solves 31 of 36,
 # jaxctl solves the same 31 (plus KSIP as SOLVED_INACCURATE); neither solves QISRAEL, QPCBOEI2,
 # QSCAGR7, QSHARE2B within 4000 iterations.
-@slow
+@pytest.mark.slow
 def test_maros_meszaros_solves_at_least_as_many_as_osqp():
     if not MM_DIR.is_dir():
         pytest.skip(f"{MM_DIR} absent")

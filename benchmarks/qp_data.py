@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-SHARED = Path(__file__).resolve().parents[2].parent / "shared"
+SHARED = Path(__file__).resolve().parents[1].parent / "shared"
 MPC_DIR = SHARED / "qp" / "mpc_qpbenchmark"
 MM_DIR = SHARED / "qp" / "maros_meszaros"
 
