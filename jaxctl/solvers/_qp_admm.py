@@ -22,12 +22,17 @@ tail is that of the members that are still running.
 Precision: with ``settings.float32_iterations``, each phase first runs its blocks with float32
 ADMM iterations (and a float32 early-polish factorisation) until that many iterations have run in
 all, then in the data's precision. The state between blocks and every test stay float64.
+
+Phases: :func:`_setup` (scaling, rho, factorisation), :func:`_iterate` (the ADMM steps of a
+block), :func:`_check` and :func:`_adapt_rho` (tests, freezing, rho update), :func:`_polish`,
+:func:`_finish` (unscaling, certificates, result). :func:`_drive` owns the ``while_loop``s; the
+static :class:`_Config` is built once from the settings.
 """
 
 from __future__ import annotations
 
 from functools import partial
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -138,27 +143,65 @@ def phase_sizes(n_b: int) -> tuple[int, ...]:
     return tuple(sizes)
 
 
-def admm_solve(P, q, A, l, u, x0, z0, y0, rho0, settings: QPSettings) -> RawSolution:
-    """Solve ``B`` QPs with shared ``P`` (n, n), ``A`` (m, n).
+class _Config(NamedTuple):
+    """Static configuration of one driver call: the settings and what follows from them."""
 
-    Args:
-        P, A: shared matrices.
-        q: ``(B, n)``; l, u: ``(B, m)`` (``+-inf`` allowed).
-        x0, z0, y0: ``(B, n)``, ``(B, m)``, ``(B, m)`` unscaled warm starts (zeros: cold start).
-        rho0: ``()`` initial rho of inequality rows; NaN: :func:`rho_estimate` of the scaled data
-            (``settings.rho_estimate`` without a warm start).
-        settings: static :class:`QPSettings`.
+    s: QPSettings
+    dtype: Any  # of the data; the checks and the state between blocks use it
+    kind: str  # KKT solver: "cholesky" or "inverse"
+    early: bool  # early polish (and m > 0)
+    kmax: int  # most active rows an early polish handles
+    first: int  # iterations of the first block
+    max_iter: int  # rounded up to a multiple of check_interval
+    low_iters: int  # float32 iterations before the data's precision takes over
+    eps_it: float  # rounding level of the iterates (float32's once they have been float32)
 
-    Returns:
-        A :class:`RawSolution` with unscaled ``x``, ``y``, ``z``.
-    """
-    s = settings
-    dtype = P.dtype
-    n_b, m = l.shape
-    n = P.shape[0]
+
+class _Problem(NamedTuple):
+    """Scaled matrices and row classes shared by the batch (one factorisation serves all)."""
+
+    P: jax.Array
+    A: jax.Array
+    sc: Scaling
+    free: jax.Array  # (m,) rows free in every member
+    eq: jax.Array  # (m,) rows equalities in every member
+    spol: Any  # shared early-polish setup, or None
+
+
+class _Block(NamedTuple):
+    """The iterate after a block of ADMM iterations and the deltas of its last step."""
+
+    x: jax.Array
+    z: jax.Array
+    y: jax.Array
+    dx: jax.Array
+    dy: jax.Array
+    n_it: jax.Array
+
+
+def _config(s: QPSettings, dtype, n_b: int, m: int, n: int) -> _Config:
+    """The static configuration of a batch of ``n_b`` problems of size ``(n, m)``."""
     kind = s.kkt_solver
     if kind == "auto":
         kind = "inverse" if n_b > 1 else "cholesky"
+    low_iters = s.float32_iterations if dtype == jnp.float64 else 0
+    return _Config(
+        s=s,
+        dtype=dtype,
+        kind=kind,
+        early=bool(s.early_polish and m > 0),
+        kmax=min(m, n),
+        first=s.first_check or s.check_interval,
+        max_iter=-(-s.max_iter // s.check_interval) * s.check_interval,
+        low_iters=low_iters,
+        eps_it=float(jnp.finfo(jnp.float32 if low_iters else dtype).eps),
+    )
+
+
+def _setup(cfg: _Config, P, q, A, l, u, x0, z0, y0, rho0) -> tuple[_Problem, _Data, _State]:
+    """Setup phase: row classes, scaling, initial rho and factorisation, initial state."""
+    s, dtype = cfg.s, cfg.dtype
+    n_b = l.shape[0]
     inf_l = l <= -INF_BOUND
     inf_u = u >= INF_BOUND
     l = jnp.where(inf_l, -jnp.inf, l)
@@ -176,17 +219,10 @@ def admm_solve(P, q, A, l, u, x0, z0, y0, rho0, settings: QPSettings) -> RawSolu
     if s.rho_estimate:
         rho0 = jnp.where(jnp.isnan(rho0), rho_estimate(Ps, s.rho), rho0)
     rho = jnp.clip(rho0, chk.RHO_MIN, chk.RHO_MAX)
-    factor = _factor(Ps, As, _rho_vector(rho, free, eq), s.sigma, kind)
+    factor = _factor(Ps, As, _rho_vector(rho, free, eq), s.sigma, cfg.kind)
     setup_ok = jnp.all(jnp.isfinite(factor))
-    early = s.early_polish and m > 0
-    if early:
-        spol = shared_polish_setup(Ps, As, s.polish_delta)
-        kmax = min(m, n)
+    spol = shared_polish_setup(Ps, As, s.polish_delta) if cfg.early else None
 
-    first = s.first_check or s.check_interval  # iterations of the first block
-    n_blocks = -(-s.max_iter // s.check_interval)
-    max_iter = n_blocks * s.check_interval
-    alpha = s.alpha
     zero_b = jnp.zeros((n_b,), dtype)
     status0 = jnp.where(setup_ok, RUNNING, int(QPStatus.NUMERICAL_ERROR)).astype(jnp.int32)
     status0 = jnp.broadcast_to(status0, (n_b,))
@@ -195,118 +231,156 @@ def admm_solve(P, q, A, l, u, x0, z0, y0, rho0, settings: QPSettings) -> RawSolu
         jnp.zeros((n_b,), jnp.int32), zero_b + jnp.inf, zero_b + jnp.inf, zero_b + jnp.inf,
         rho, factor, jnp.zeros((), jnp.int32),
     )  # fmt: skip
-    data = _Data(qs, ls, us, inf_l, inf_u)
+    prob = _Problem(Ps, As, sc, free, eq, spol)
+    return prob, _Data(qs, ls, us, inf_l, inf_u), state
 
-    low_iters = s.float32_iterations if dtype == jnp.float64 else 0
 
-    def body(d: _Data, st: _State, low: bool) -> _State:
-        running = st.status == RUNNING
-        rho_vec = _rho_vector(st.rho, free, eq)
-        # the iterations run in float32 (`low`) or the data's precision; checks in the latter
-        it_dtype = jnp.float32 if low else dtype
-        rv, irv = rho_vec.astype(it_dtype), (1.0 / rho_vec).astype(it_dtype)
-        factor, As_i = st.factor.astype(it_dtype), As.astype(it_dtype)
-        q_i, l_i, u_i = d.q.astype(it_dtype), d.l.astype(it_dtype), d.u.astype(it_dtype)
+def _iterate(cfg: _Config, prob: _Problem, d: _Data, st: _State, low: bool) -> _Block:
+    """Iterate phase: the ADMM steps of one block, in float32 (``low``) or the data's precision."""
+    s, dtype, kind = cfg.s, cfg.dtype, cfg.kind
+    rho_vec = _rho_vector(st.rho, prob.free, prob.eq)
+    it_dtype = jnp.float32 if low else dtype
+    rv, irv = rho_vec.astype(it_dtype), (1.0 / rho_vec).astype(it_dtype)
+    factor, As_i = st.factor.astype(it_dtype), prob.A.astype(it_dtype)
+    q_i, l_i, u_i = d.q.astype(it_dtype), d.l.astype(it_dtype), d.u.astype(it_dtype)
+    alpha = s.alpha
 
-        def admm_iter(x, z, y):
-            rhs = s.sigma * x - q_i + (rv * z - y) @ As_i
-            xt = _solve(factor, rhs, kind)
-            zt = xt @ As_i.T
-            xn = alpha * xt + (1.0 - alpha) * x
-            zr = alpha * zt + (1.0 - alpha) * z
-            zn = jnp.clip(zr + y * irv, l_i, u_i)
-            return xn, zn, y + rv * (zr - zn)
+    def admm_iter(x, z, y):
+        rhs = s.sigma * x - q_i + (rv * z - y) @ As_i
+        xt = _solve(factor, rhs, kind)
+        zt = xt @ As_i.T
+        xn = alpha * xt + (1.0 - alpha) * x
+        zr = alpha * zt + (1.0 - alpha) * z
+        zn = jnp.clip(zr + y * irv, l_i, u_i)
+        return xn, zn, y + rv * (zr - zn)
 
-        start = tuple(v.astype(it_dtype) for v in (st.x, st.z, st.y))
-        ci = s.check_interval
-        n_it = ci if first == ci else jnp.where(st.k == 0, first, ci)
-        x, z, y = lax.fori_loop(0, n_it - 1, lambda _, c: admm_iter(*c), start)
-        xp_, yp_ = x, y
-        x, z, y = admm_iter(x, z, y)  # the last step of the block also gives the deltas
-        dx, dy = (x - xp_).astype(dtype), (y - yp_).astype(dtype)
-        x, z, y = x.astype(dtype), z.astype(dtype), y.astype(dtype)
-        k = st.k + n_it
-        res = chk.residuals(Ps, d.q, As, d.l, d.u, x, z, y, sc)
-        finite = (
-            jnp.all(jnp.isfinite(x), axis=-1)
-            & jnp.all(jnp.isfinite(y), axis=-1)
-            & jnp.all(jnp.isfinite(z), axis=-1)
-            & jnp.isfinite(res.prim) & jnp.isfinite(res.dual)
-        )  # fmt: skip
-        solved = chk.converged(res, s.eps_abs, s.eps_rel, s.check_dualgap)
-        solved10 = chk.converged(res, 10.0 * s.eps_abs, 10.0 * s.eps_rel, s.check_dualgap)
-        # rounding level of the iterates: float32's once they have been float32 (it persists in
-        # the float64 continuation until convergence; a transient step must not certify)
-        eps_it = float(jnp.finfo(jnp.float32 if low_iters else dtype).eps)
-        pinf, pinf10 = chk.primal_infeasible(
-            As, d.l, d.u, y, dy, sc, (s.eps_prim_inf, 10.0 * s.eps_prim_inf), d.inf_l, d.inf_u, eps_it
-        )
-        dinf, dinf10 = chk.dual_infeasible(
-            Ps, d.q, As, x, dx, sc, (s.eps_dual_inf, 10.0 * s.eps_dual_inf), d.inf_l, d.inf_u, eps_it
-        )
-        prim, dual, gap = res.prim, res.dual, res.gap
-        if early:
-            pol = (s.polish_delta, s.polish_refine_iter, kmax, it_dtype)
-            xq, zq, yq, ok = polish_shared(Ps, d.q, As, d.l, d.u, z, y, spol, *pol)
-            rq = chk.residuals(Ps, d.q, As, d.l, d.u, xq, zq, yq, sc)
-            take = ok & ~solved & chk.converged(rq, s.eps_abs, s.eps_rel, s.check_dualgap)
-            t2 = take[:, None]
-            x, z, y = jnp.where(t2, xq, x), jnp.where(t2, zq, z), jnp.where(t2, yq, y)
-            prim = jnp.where(take, rq.prim, prim)
-            dual = jnp.where(take, rq.dual, dual)
-            gap = jnp.where(take, rq.gap, gap)
-            solved = solved | take
-        new = jnp.where(
-            solved,
-            int(QPStatus.SUCCESS),
-            jnp.where(pinf, int(QPStatus.PRIMAL_INFEASIBLE),
-                      jnp.where(dinf, int(QPStatus.DUAL_INFEASIBLE), RUNNING)),
-        )  # fmt: skip
-        last = jnp.where(
-            solved10,
-            int(QPStatus.SOLVED_INACCURATE),
-            jnp.where(pinf10, int(QPStatus.PRIMAL_INFEASIBLE_INACCURATE),
-                      jnp.where(dinf10, int(QPStatus.DUAL_INFEASIBLE_INACCURATE),
-                                int(QPStatus.MAX_ITER))),
-        )  # fmt: skip
-        new = jnp.where((new == RUNNING) & (k >= max_iter), last, new)
-        new = jnp.where(finite, new, int(QPStatus.NUMERICAL_ERROR)).astype(jnp.int32)
-        keep = running & finite  # members whose new iterate is adopted
+    start = tuple(v.astype(it_dtype) for v in (st.x, st.z, st.y))
+    ci = s.check_interval
+    n_it = ci if cfg.first == ci else jnp.where(st.k == 0, cfg.first, ci)
+    x, z, y = lax.fori_loop(0, n_it - 1, lambda _, c: admm_iter(*c), start)
+    xp_, yp_ = x, y
+    x, z, y = admm_iter(x, z, y)  # the last step of the block also gives the deltas
+    dx, dy = (x - xp_).astype(dtype), (y - yp_).astype(dtype)
+    return _Block(x.astype(dtype), z.astype(dtype), y.astype(dtype), dx, dy, n_it)
 
-        def sel(a, b):
-            return jnp.where(keep.reshape(keep.shape + (1,) * (a.ndim - 1)), a, b)
 
-        status = jnp.where(running, new, st.status)
-        nxt = _State(
-            sel(x, st.x), sel(z, st.z), sel(y, st.y), sel(dx, st.dx), sel(dy, st.dy), status,
-            jnp.where(running, k, st.iters).astype(jnp.int32),
-            sel(prim, st.prim), sel(dual, st.dual), sel(gap, st.gap),
-            st.rho, st.factor, k,
-        )  # fmt: skip
-        if not s.adaptive_rho:
-            return nxt
-        voters = (status == RUNNING) & keep
-        if low:  # residuals at float32's rounding level carry no rho information
-            floor = 100.0 * eps_it
-            voters = voters & (res.prim > floor * res.prim_scale) & (res.dual > floor * res.dual_scale)
-        rho_new = chk.aggregate_rho(st.rho, res.rho_estimate_ratio, voters)
-        change = (rho_new > st.rho * s.adaptive_rho_tolerance) | (rho_new < st.rho / s.adaptive_rho_tolerance)
-        crossed = k // s.adaptive_rho_interval > (k - n_it) // s.adaptive_rho_interval  # an interval ended
-        due = crossed & jnp.any(voters) & change
+def _early_polish(cfg: _Config, prob: _Problem, d: _Data, b: _Block, res, solved, low: bool):
+    """Polish the running members' iterates; adopt those that pass where ADMM's did not."""
+    s = cfg.s
+    Ps, As, sc = prob.P, prob.A, prob.sc
+    it_dtype = jnp.float32 if low else cfg.dtype
+    x, z, y = b.x, b.z, b.y
+    pol = (s.polish_delta, s.polish_refine_iter, cfg.kmax, it_dtype)
+    xq, zq, yq, ok = polish_shared(Ps, d.q, As, d.l, d.u, z, y, prob.spol, *pol)
+    rq = chk.residuals(Ps, d.q, As, d.l, d.u, xq, zq, yq, sc)
+    take = ok & ~solved & chk.converged(rq, s.eps_abs, s.eps_rel, s.check_dualgap)
+    t2 = take[:, None]
+    x, z, y = jnp.where(t2, xq, x), jnp.where(t2, zq, z), jnp.where(t2, yq, y)
+    prim = jnp.where(take, rq.prim, res.prim)
+    dual = jnp.where(take, rq.dual, res.dual)
+    gap = jnp.where(take, rq.gap, res.gap)
+    return x, z, y, prim, dual, gap, solved | take
 
-        def refactor(_):
-            f = _factor(Ps, As, _rho_vector(rho_new, free, eq), s.sigma, kind)
-            ok = jnp.all(jnp.isfinite(f))
-            return jnp.where(ok, rho_new, st.rho), jnp.where(ok, f, st.factor)
 
-        rho_k, factor_k = lax.cond(due, refactor, lambda _: (st.rho, st.factor), None)
-        return nxt._replace(rho=rho_k, factor=factor_k)
+def _check(cfg: _Config, prob: _Problem, d: _Data, st: _State, b: _Block, low: bool):
+    """Check phase: residuals, termination / infeasibility tests, freezing of finished members.
 
-    sizes = phase_sizes(n_b)
+    Returns the next state (rho unchanged), the residuals and the members whose iterate is adopted.
+    """
+    s = cfg.s
+    Ps, As, sc = prob.P, prob.A, prob.sc
+    running = st.status == RUNNING
+    x, z, y = b.x, b.z, b.y
+    k = st.k + b.n_it
+    res = chk.residuals(Ps, d.q, As, d.l, d.u, x, z, y, sc)
+    finite = (
+        jnp.all(jnp.isfinite(x), axis=-1)
+        & jnp.all(jnp.isfinite(y), axis=-1)
+        & jnp.all(jnp.isfinite(z), axis=-1)
+        & jnp.isfinite(res.prim) & jnp.isfinite(res.dual)
+    )  # fmt: skip
+    solved = chk.converged(res, s.eps_abs, s.eps_rel, s.check_dualgap)
+    solved10 = chk.converged(res, 10.0 * s.eps_abs, 10.0 * s.eps_rel, s.check_dualgap)
+    tols, inf = (s.eps_prim_inf, 10.0 * s.eps_prim_inf), (d.inf_l, d.inf_u)
+    pinf, pinf10 = chk.primal_infeasible(As, d.l, d.u, y, b.dy, sc, tols, *inf, cfg.eps_it)
+    tols = (s.eps_dual_inf, 10.0 * s.eps_dual_inf)
+    dinf, dinf10 = chk.dual_infeasible(Ps, d.q, As, x, b.dx, sc, tols, *inf, cfg.eps_it)
+    prim, dual, gap = res.prim, res.dual, res.gap
+    if cfg.early:
+        x, z, y, prim, dual, gap, solved = _early_polish(cfg, prob, d, b, res, solved, low)
+    new = jnp.where(
+        solved,
+        int(QPStatus.SUCCESS),
+        jnp.where(pinf, int(QPStatus.PRIMAL_INFEASIBLE),
+                  jnp.where(dinf, int(QPStatus.DUAL_INFEASIBLE), RUNNING)),
+    )  # fmt: skip
+    last = jnp.where(
+        solved10,
+        int(QPStatus.SOLVED_INACCURATE),
+        jnp.where(pinf10, int(QPStatus.PRIMAL_INFEASIBLE_INACCURATE),
+                  jnp.where(dinf10, int(QPStatus.DUAL_INFEASIBLE_INACCURATE),
+                            int(QPStatus.MAX_ITER))),
+    )  # fmt: skip
+    new = jnp.where((new == RUNNING) & (k >= cfg.max_iter), last, new)
+    new = jnp.where(finite, new, int(QPStatus.NUMERICAL_ERROR)).astype(jnp.int32)
+    keep = running & finite  # members whose new iterate is adopted
+
+    def sel(a, b):
+        return jnp.where(keep.reshape(keep.shape + (1,) * (a.ndim - 1)), a, b)
+
+    nxt = _State(
+        sel(x, st.x), sel(z, st.z), sel(y, st.y), sel(b.dx, st.dx), sel(b.dy, st.dy),
+        jnp.where(running, new, st.status),
+        jnp.where(running, k, st.iters).astype(jnp.int32),
+        sel(prim, st.prim), sel(dual, st.dual), sel(gap, st.gap),
+        st.rho, st.factor, k,
+    )  # fmt: skip
+    return nxt, res, keep
+
+
+def _adapt_rho(cfg: _Config, prob: _Problem, st: _State, res, keep, n_it, low: bool) -> _State:
+    """Check phase, rho part: at the end of an adaptation interval, adopt and factor a new rho."""
+    s = cfg.s
+    voters = (st.status == RUNNING) & keep
+    if low:  # residuals at float32's rounding level carry no rho information
+        floor = 100.0 * cfg.eps_it
+        voters = voters & (res.prim > floor * res.prim_scale) & (res.dual > floor * res.dual_scale)
+    rho_new = chk.aggregate_rho(st.rho, res.rho_estimate_ratio, voters)
+    tol = s.adaptive_rho_tolerance
+    change = (rho_new > st.rho * tol) | (rho_new < st.rho / tol)
+    interval = s.adaptive_rho_interval
+    crossed = st.k // interval > (st.k - n_it) // interval  # an interval ended
+    due = crossed & jnp.any(voters) & change
+
+    def refactor(_):
+        f = _factor(prob.P, prob.A, _rho_vector(rho_new, prob.free, prob.eq), s.sigma, cfg.kind)
+        ok = jnp.all(jnp.isfinite(f))
+        return jnp.where(ok, rho_new, st.rho), jnp.where(ok, f, st.factor)
+
+    rho_k, factor_k = lax.cond(due, refactor, lambda _: (st.rho, st.factor), None)
+    return st._replace(rho=rho_k, factor=factor_k)
+
+
+def _step(cfg: _Config, prob: _Problem, d: _Data, st: _State, low: bool) -> _State:
+    """One loop body: a block of iterations, then the check (and the rho adaptation)."""
+    b = _iterate(cfg, prob, d, st, low)
+    nxt, res, keep = _check(cfg, prob, d, st, b, low)
+    if cfg.s.adaptive_rho:
+        nxt = _adapt_rho(cfg, prob, nxt, res, keep, b.n_it, low)
+    return nxt
+
+
+def _drive(cfg: _Config, prob: _Problem, data: _Data, state: _State) -> _State:
+    """The driver: owns the ``while_loop``s, runs blocks until every member has a status.
+
+    One loop per compaction phase (two with float32 iterations: float32 first, up to
+    ``low_iters`` iterations in all); each phase after the first gathers the running members.
+    """
+    sizes = phase_sizes(state.status.shape[0])
     st = state
     for j, size in enumerate(sizes):
         nxt_size = sizes[j + 1] if j + 1 < len(sizes) else 0
-        if size == n_b:
+        if j == 0:
             idx, sub, d = None, st, data
         else:  # gather the running members (all fit: at most `size` of them run)
             idx = jnp.argsort(st.status != RUNNING, stable=True)[:size]
@@ -317,19 +391,33 @@ def admm_solve(P, q, A, l, u, x0, z0, y0, rho0, settings: QPSettings) -> RawSolu
             more = jnp.sum(c.status == RUNNING) > nxt_size
             return more if cap is None else more & (c.k < cap)
 
-        if low_iters:  # float32 iterations first, up to `low_iters` iterations in all
-            sub = lax.while_loop(partial(cond, cap=low_iters), lambda c, d=d: body(d, c, True), sub)
-        sub = lax.while_loop(cond, lambda c, d=d: body(d, c, False), sub)
+        if cfg.low_iters:
+            sub = lax.while_loop(
+                partial(cond, cap=cfg.low_iters), partial(_step, cfg, prob, d, low=True), sub
+            )
+        sub = lax.while_loop(cond, partial(_step, cfg, prob, d, low=False), sub)
         if idx is None:
             st = sub
         else:
             st = sub._replace(**{f: getattr(st, f).at[idx].set(getattr(sub, f)) for f in _BATCHED})
+    return st
 
-    x, z, y = st.x, st.z, st.y
-    prim, dual, gap = st.prim, st.dual, st.gap
-    if s.polish:
-        pol = polish_batch(Ps, qs, As, ls, us, x, z, y, sc, s, st.status == int(QPStatus.SUCCESS))
-        x, z, y, prim, dual, gap = pol
+
+def _polish(cfg: _Config, prob: _Problem, data: _Data, st: _State):
+    """Polish phase: the final polish of the solved members (if ``polish``), else the iterates.
+
+    Returns ``(x, z, y, prim, dual, gap)``.
+    """
+    if not cfg.s.polish:
+        return st.x, st.z, st.y, st.prim, st.dual, st.gap
+    solved = st.status == int(QPStatus.SUCCESS)
+    return polish_batch(prob.P, data.q, prob.A, data.l, data.u, st.x, st.z, st.y, prob.sc, cfg.s, solved)
+
+
+def _finish(prob: _Problem, st: _State, polished) -> RawSolution:
+    """Finish phase: unscaled iterates, certificates of infeasible members, the result."""
+    x, z, y, prim, dual, gap = polished
+    sc = prob.sc
     xu, zu, yu = unscale_iterates(x, z, y, sc)
     # Infeasible members return their certificates (unit infinity norm, unscaled).
     pcert = chk.certificate(st.dy, sc.E)
@@ -343,6 +431,26 @@ def admm_solve(P, q, A, l, u, x0, z0, y0, rho0, settings: QPSettings) -> RawSolu
     yu = jnp.where(pinf[:, None], pcert, yu)
     xu = jnp.where(dinf[:, None], dcert, xu)
     return RawSolution(xu, yu, zu, st.status, st.iters, prim, dual, gap, st.rho)
+
+
+def admm_solve(P, q, A, l, u, x0, z0, y0, rho0, settings: QPSettings) -> RawSolution:
+    """Solve ``B`` QPs with shared ``P`` (n, n), ``A`` (m, n).
+
+    Args:
+        P, A: shared matrices.
+        q: ``(B, n)``; l, u: ``(B, m)`` (``+-inf`` allowed).
+        x0, z0, y0: ``(B, n)``, ``(B, m)``, ``(B, m)`` unscaled warm starts (zeros: cold start).
+        rho0: ``()`` initial rho of inequality rows; NaN: :func:`rho_estimate` of the scaled data
+            (``settings.rho_estimate`` without a warm start).
+        settings: static :class:`QPSettings`.
+
+    Returns:
+        A :class:`RawSolution` with unscaled ``x``, ``y``, ``z``.
+    """
+    cfg = _config(settings, P.dtype, l.shape[0], l.shape[1], P.shape[0])
+    prob, data, state = _setup(cfg, P, q, A, l, u, x0, z0, y0, rho0)
+    state = _drive(cfg, prob, data, state)
+    return _finish(prob, state, _polish(cfg, prob, data, state))
 
 
 def scaling_of(P, q, A, passes) -> Scaling:
