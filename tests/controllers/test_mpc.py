@@ -86,10 +86,13 @@ def test_closed_loop_moves_equal_clarabel():
 def test_vmap_equals_loop_and_jit_equals_eager():
     x0s = jnp.asarray(_x0s(3, seed=2))
     batched = jax.jit(jax.vmap(_closed_loop))(x0s)
+    single = jax.jit(_closed_loop)  # compiled once for the loop
     for i, x0 in enumerate(x0s):
-        one = _closed_loop(x0)
+        one = single(x0)
         np.testing.assert_allclose(batched.u[i], one.u, atol=1e-7)
         np.testing.assert_allclose(batched.x[i], one.x, atol=1e-7)
+    eager = _closed_loop(x0s[0])
+    np.testing.assert_allclose(eager.u, batched.u[0], atol=1e-7)
 
 
 def test_gradient_of_the_closed_loop_cost_in_the_input_weight():
@@ -101,8 +104,8 @@ def test_gradient_of_the_closed_loop_cost_in_the_input_weight():
         return jnp.sum(traj.x**2)
 
     g = jax.grad(cost)(jnp.log(0.01))
-    h = 1e-4
-    fd = (cost(jnp.log(0.01) + h) - cost(jnp.log(0.01) - h)) / (2 * h)
+    h, cost_jit = 1e-4, jax.jit(cost)  # one compilation for both evaluations
+    fd = (cost_jit(jnp.log(0.01) + h) - cost_jit(jnp.log(0.01) - h)) / (2 * h)
     assert abs(float(fd)) > 1e-3
     np.testing.assert_allclose(g, fd, rtol=2e-4)
 
