@@ -14,10 +14,11 @@ $(VENV)/.installed: pyproject.toml
 demo: $(VENV)/.installed
 	$(BIN)/jaxctl demo
 
-# The notebooks run at small sizes under JAXCTL_QUICK (their committed outputs are the full runs).
-# Docstring examples run in their own process, in JAX's default float32 (as a user runs them).
+# Two pytest workers (one per core; a test file stays on one worker, so its compiled functions are
+# shared). The notebooks run at small sizes under JAXCTL_QUICK (their committed outputs are the full
+# runs). Docstring examples run in their own process, in JAX's default float32 (as a user runs them).
 test: $(VENV)/.installed
-	JAXCTL_QUICK=1 $(BIN)/python -m pytest -q --nbmake tests notebooks
+	JAXCTL_QUICK=1 $(BIN)/python -m pytest -q -n 2 --dist loadfile --durations=25 --nbmake tests notebooks
 	$(BIN)/python -m pytest -q -p no:cacheprovider --doctest-modules jaxctl
 
 test-slow: $(VENV)/.installed
