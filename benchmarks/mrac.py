@@ -62,7 +62,7 @@ run with ``--repeats 3`` (median of three timed sweeps per row): solve_ivp 266 m
 200: 7.67 s, **347x** (191x in CPU time); blocks of 400: 8.92 s, 298x; vmap per scenario 32.7 s, 82x;
 sampled-data loop 44.7 s, 8.7x. Float32:
 finite, but the gains K, K_f end up to 200 % off (outputs 1.5 %), so the study refuses float32
-(:func:`jaxctl.studies.mrmrac.sweep.require_float64`).
+(:func:`jaxctl.studies.mrmrac.require_float64`).
 
     python benchmarks/mrac.py [--scenarios 10000] [--sample 8] [--chunks 512] [--blocks 200,400]
         [--cpu-devices 2] [--vector-width 512] [--repeats 1] [--json]

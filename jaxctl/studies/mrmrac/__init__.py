@@ -160,18 +160,12 @@ def run(
             (``grid_values``, ``scenarios``, ``horizon_ms``, ``t_dist_ms``, ``tune_steps``,
             ``tune_scenarios``, ``chunk_size``, ``seed``); ``{}`` or ``None`` runs the defaults, ``False``
             skips the sweep. Default: Fig. 4's values as a 3 x 3 x 3 grid x 4 scenarios (108 closed loops
-            of 60 ms) and 15 adam steps on 2 scenarios. Measured on the 2-core CPU this library is tested
-            on (float64, December 2026): the whole default ``jaxctl reproduce mrmrac`` took 25 s on a quiet
-            machine (Fig. 4 3.3 s, Sec. 4.2 3.0 s, sweep and tuning 14.9 s, the rest imports and
-            compilation) and up to 74 s while other jobs shared the cores; with the 4 loops of
-            :data:`MRAC_SCAN` added, 46 s on a quiet but slower day (Fig. 4 and the scan 5.4 s); the
-            dense sweep ``sweep={"grid_values": mrmrac.sweep.FULL_GRID, "scenarios": 8}``
-            (5 x 5 x 5 x 8 = 1,000 closed loops of 6,000 steps) took 12.8 s by itself (about 3 s of it
-            compilation).
+            of 60 ms) and 15 adam steps on 2 scenarios; the dense sweep is
+            ``sweep={"grid_values": mrmrac.sweep.FULL_GRID, "scenarios": 8}`` (1,000 closed loops).
 
     Raises:
         ValueError: when float64 is off (the study refuses float32, see
-            :func:`jaxctl.studies.mrmrac.sweep.require_float64`).
+            :func:`jaxctl.studies.mrmrac.require_float64`).
 
     Returns:
         A :class:`~jaxctl.studies.StudyResult` named ``"mrmrac"``: figures ``"fig4"`` (one row per
