@@ -43,11 +43,6 @@ class QPStatus(Status):
     def _usable(cls) -> frozenset[int]:
         return frozenset({1})
 
-    @property
-    def is_solved(self) -> bool:
-        """Whether the status is SUCCESS or SOLVED_INACCURATE."""
-        return self.usable
-
 
 _MESSAGES = {
     0: "Solved to the requested tolerances (eps_abs, eps_rel).",
