@@ -51,6 +51,10 @@ RHO_TOL = 1e-4
 #: Batches of at least this size shrink to their running members (see module docstring).
 COMPACT_MIN = 64
 COMPACT_FACTOR = 4
+#: Float32 iterations a shared batch runs when ``float32_iterations`` is left to the solver, and
+#: the largest condition number of the scaled KKT matrix for which it runs them.
+AUTO_FLOAT32_ITERATIONS = 200
+AUTO_FLOAT32_MAX_COND = 1e4
 
 
 class RawSolution(NamedTuple):
@@ -118,20 +122,18 @@ def _solve(factor, rhs, kind):
     return cho_solve((factor, True), rhs.T).T
 
 
-def rho_estimate(P, fallback):
-    """Initial rho ``sqrt(lambda_min * lambda_max)`` of the scaled cost matrix ``P`` (n, n).
+def rho_estimate(eigenvalues, fallback):
+    """Initial rho ``sqrt(lambda_min * lambda_max)`` from the ascending eigenvalues (n,) of the scaled ``P``.
 
     The optimal ADMM step of a QP with ``A = I`` (Ghadimi et al., "Optimal parameter selection for
     the alternating direction method of multipliers (ADMM): quadratic problems", IEEE TAC 2015,
     Theorem 4). ``fallback`` (``()``) is returned when ``P`` is zero or (numerically) singular,
     with a condition number above ``1e6``, where the formula says nothing useful (LPs,
-    rank-deficient costs). One ``n x n`` eigenvalue computation per solve (per batch on the shared
-    path).
+    rank-deficient costs).
     """
-    ev = jnp.linalg.eigvalsh(P)
-    lo, hi = ev[0], ev[-1]
+    lo, hi = eigenvalues[0], eigenvalues[-1]
     ok = jnp.isfinite(lo) & jnp.isfinite(hi) & (hi > 0) & (lo > 1e-6 * hi)
-    return jnp.where(ok, jnp.sqrt(jnp.maximum(lo, 0.0) * hi), fallback).astype(P.dtype)
+    return jnp.where(ok, jnp.sqrt(jnp.maximum(lo, 0.0) * hi), fallback).astype(eigenvalues.dtype)
 
 
 def phase_sizes(n_b: int) -> tuple[int, ...]:
@@ -148,12 +150,16 @@ class _Config(NamedTuple):
 
     s: QPSettings
     dtype: Any  # of the data; the checks and the state between blocks use it
+    rho: float  # rho when neither a warm start nor the estimate gives one
+    estimate: bool  # estimate rho from the scaled P (settings.rho is None)
     kind: str  # KKT solver: "cholesky" or "inverse"
     early: bool  # early polish (and m > 0)
     kmax: int  # most active rows an early polish handles
-    first: int  # iterations of the first block
+    first: int  # iterations of the first block (of a cold start, where first_auto)
+    first_auto: bool  # first chosen by the solver: a warm-started batch checks after check_interval
     max_iter: int  # rounded up to a multiple of check_interval
-    low_iters: int  # float32 iterations before the data's precision takes over
+    low_iters: int  # most float32 iterations before the data's precision takes over
+    auto_low: bool  # low_iters chosen by the solver: run them only if the conditioning allows
     eps_it: float  # rounding level of the iterates (float32's once they have been float32)
 
 
@@ -166,6 +172,8 @@ class _Problem(NamedTuple):
     free: jax.Array  # (m,) rows free in every member
     eq: jax.Array  # (m,) rows equalities in every member
     spol: Any  # shared early-polish setup, or None
+    low_cap: Any  # () iterations that run in float32 (cfg.low_iters, or 0 if ill-conditioned)
+    first: Any  # () iterations of the first block
 
 
 class _Block(NamedTuple):
@@ -184,54 +192,93 @@ def _config(s: QPSettings, dtype, n_b: int, m: int, n: int) -> _Config:
     kind = s.kkt_solver
     if kind == "auto":
         kind = "inverse" if n_b > 1 else "cholesky"
-    low_iters = s.float32_iterations if dtype == jnp.float64 else 0
+    early = bool((True if s.early_polish is None else s.early_polish) and m > 0)
+    auto_low = s.float32_iterations is None
+    # float32 iterations pay on a shared batch whose early polish finishes in float64
+    f32 = (AUTO_FLOAT32_ITERATIONS if early and n_b > 1 else 0) if auto_low else s.float32_iterations
+    low_iters = f32 if dtype == jnp.float64 else 0
+    max_iter = -(-s.max_iter // s.check_interval) * s.check_interval
+    if s.first_check is None:  # a check of a polished batch costs dozens of iterations: check late
+        first = min(2 * s.check_interval if early and n_b > 1 else s.check_interval, max_iter)
+    else:
+        first = s.first_check or s.check_interval
     return _Config(
         s=s,
         dtype=dtype,
+        rho=0.1 if s.rho is None else s.rho,
+        estimate=s.rho is None,
         kind=kind,
-        early=bool(s.early_polish and m > 0),
+        early=early,
         kmax=min(m, n),
-        first=s.first_check or s.check_interval,
-        max_iter=-(-s.max_iter // s.check_interval) * s.check_interval,
+        first=first,
+        first_auto=s.first_check is None and first != s.check_interval,
+        max_iter=max_iter,
         low_iters=low_iters,
+        auto_low=auto_low and low_iters > 0,
         eps_it=float(jnp.finfo(jnp.float32 if low_iters else dtype).eps),
     )
 
 
 def _setup(cfg: _Config, P, q, A, l, u, x0, z0, y0, rho0) -> tuple[_Problem, _Data, _State]:
-    """Setup phase: row classes, scaling, initial rho and factorisation, initial state."""
+    """Setup phase: validity, row classes, scaling, initial rho and factorisation, initial state.
+
+    Invalid members (:func:`_qp_checks.members_valid`) get neutral data (``q = 0``, free rows) so
+    that they take no part in the shared row classes, cost scale and rho, and start with the status
+    ``INVALID_INPUT``; invalid shared matrices (non-finite, non-symmetric, not PSD) invalidate all.
+    """
     s, dtype = cfg.s, cfg.dtype
     n_b = l.shape[0]
+    mats_ok = chk.matrices_valid(P, A)
+    P, A = jnp.where(mats_ok, P, 0.0), jnp.where(mats_ok, A, 0.0)
+    valid = chk.members_valid(q, l, u) & mats_ok
+    v2 = valid[:, None]
+    q = jnp.where(v2, q, 0.0)
+    l, u = jnp.where(v2, l, -jnp.inf), jnp.where(v2, u, jnp.inf)
+    warm_ok = v2 & jnp.all(jnp.isfinite(x0), -1, keepdims=True)
+    warm_ok = warm_ok & jnp.all(jnp.isfinite(z0) & jnp.isfinite(y0), -1, keepdims=True)
+    x0, z0, y0 = (jnp.where(warm_ok, v, 0.0) for v in (x0, z0, y0))
     inf_l = l <= -INF_BOUND
     inf_u = u >= INF_BOUND
     l = jnp.where(inf_l, -jnp.inf, l)
     u = jnp.where(inf_u, jnp.inf, u)
     # Row classes shared by the batch (one factorisation): a row is free / equality only if it is
-    # so in every member; otherwise it gets the inequality rho (any positive rho is valid).
+    # so in every valid member; otherwise it gets the inequality rho (any positive rho is valid).
     free = jnp.all(inf_l & inf_u, axis=0)
-    eq = jnp.all(jnp.where(inf_l | inf_u, False, (u - l) < RHO_TOL), axis=0) & ~free
+    eq = jnp.all(jnp.where(v2, jnp.where(inf_l | inf_u, False, (u - l) < RHO_TOL), True), axis=0) & ~free
 
-    Ps, qs, As, sc = ruiz_scale(P, q, A, s.scaling)
+    Ps, qs, As, sc = ruiz_scale(P, q, A, s.scaling, valid)
     ls, us = scale_bounds(l, u, sc)
     xs, zs, ys = scale_iterates(x0, z0, y0, sc)
     zs = jnp.clip(zs, ls, us)
+    eigenvalues = jnp.linalg.eigvalsh(Ps)  # scaling is a congruence: same inertia as P
+    valid = valid & chk.semidefinite(eigenvalues)
     rho0 = jnp.asarray(rho0, dtype)
-    if s.rho_estimate:
-        rho0 = jnp.where(jnp.isnan(rho0), rho_estimate(Ps, s.rho), rho0)
-    rho = jnp.clip(rho0, chk.RHO_MIN, chk.RHO_MAX)
-    factor = _factor(Ps, As, _rho_vector(rho, free, eq), s.sigma, cfg.kind)
+    default = rho_estimate(eigenvalues, cfg.rho) if cfg.estimate else jnp.asarray(cfg.rho, dtype)
+    rho = jnp.clip(jnp.where(jnp.isfinite(rho0) & (rho0 > 0), rho0, default), chk.RHO_MIN, chk.RHO_MAX)
+    rho_vec = _rho_vector(rho, free, eq)
+    factor = _factor(Ps, As, rho_vec, s.sigma, cfg.kind)
     setup_ok = jnp.all(jnp.isfinite(factor))
     spol = shared_polish_setup(Ps, As, s.polish_delta) if cfg.early else None
+    low_cap = jnp.asarray(cfg.low_iters, jnp.int32)
+    if cfg.auto_low:  # float32 solves of the KKT system lose ~cond * 6e-8: only if that is small
+        n = Ps.shape[0]
+        kkt_ev = jnp.linalg.eigvalsh(Ps + s.sigma * jnp.eye(n, dtype=dtype) + (As.T * rho_vec) @ As)
+        cond = kkt_ev[-1] / jnp.maximum(kkt_ev[0], jnp.finfo(dtype).tiny)
+        low_cap = jnp.where(cond <= AUTO_FLOAT32_MAX_COND, low_cap, 0)
 
     zero_b = jnp.zeros((n_b,), dtype)
-    status0 = jnp.where(setup_ok, RUNNING, int(QPStatus.NUMERICAL_ERROR)).astype(jnp.int32)
-    status0 = jnp.broadcast_to(status0, (n_b,))
+    status0 = jnp.where(setup_ok, RUNNING, int(QPStatus.NUMERICAL_ERROR))
+    status0 = jnp.where(valid, status0, int(QPStatus.INVALID_INPUT)).astype(jnp.int32)
     state = _State(
         xs, zs, ys, jnp.zeros_like(xs), jnp.zeros_like(ys), status0,
         jnp.zeros((n_b,), jnp.int32), zero_b + jnp.inf, zero_b + jnp.inf, zero_b + jnp.inf,
         rho, factor, jnp.zeros((), jnp.int32),
     )  # fmt: skip
-    prob = _Problem(Ps, As, sc, free, eq, spol)
+    first = jnp.asarray(cfg.first, jnp.int32)
+    if cfg.first_auto:  # warm starts are often done after a few iterations: check them early
+        warm = jnp.any(valid[:, None] & ((x0 != 0).any(-1, keepdims=True) | (y0 != 0).any(-1, keepdims=True)))
+        first = jnp.where(warm, s.check_interval, first)
+    prob = _Problem(Ps, As, sc, free, eq, spol, low_cap, first)
     return prob, _Data(qs, ls, us, inf_l, inf_u), state
 
 
@@ -256,7 +303,7 @@ def _iterate(cfg: _Config, prob: _Problem, d: _Data, st: _State, low: bool) -> _
 
     start = tuple(v.astype(it_dtype) for v in (st.x, st.z, st.y))
     ci = s.check_interval
-    n_it = ci if cfg.first == ci else jnp.where(st.k == 0, cfg.first, ci)
+    n_it = ci if cfg.first == ci else jnp.where(st.k == 0, prob.first, ci)
     x, z, y = lax.fori_loop(0, n_it - 1, lambda _, c: admm_iter(*c), start)
     xp_, yp_ = x, y
     x, z, y = admm_iter(x, z, y)  # the last step of the block also gives the deltas
@@ -273,7 +320,8 @@ def _early_polish(cfg: _Config, prob: _Problem, d: _Data, b: _Block, res, solved
     pol = (s.polish_delta, s.polish_refine_iter, cfg.kmax, it_dtype)
     xq, zq, yq, ok = polish_shared(Ps, d.q, As, d.l, d.u, z, y, prob.spol, *pol)
     rq = chk.residuals(Ps, d.q, As, d.l, d.u, xq, zq, yq, sc)
-    take = ok & ~solved & chk.converged(rq, s.eps_abs, s.eps_rel, s.check_dualgap)
+    # the polished point wins whenever it passes: it is exact where its active set is right
+    take = ok & chk.converged(rq, s.eps_abs, s.eps_rel, s.check_dualgap)
     t2 = take[:, None]
     x, z, y = jnp.where(t2, xq, x), jnp.where(t2, zq, z), jnp.where(t2, yq, y)
     prim = jnp.where(take, rq.prim, res.prim)
@@ -393,7 +441,7 @@ def _drive(cfg: _Config, prob: _Problem, data: _Data, state: _State) -> _State:
 
         if cfg.low_iters:
             sub = lax.while_loop(
-                partial(cond, cap=cfg.low_iters), partial(_step, cfg, prob, d, low=True), sub
+                partial(cond, cap=prob.low_cap), partial(_step, cfg, prob, d, low=True), sub
             )
         sub = lax.while_loop(cond, partial(_step, cfg, prob, d, low=False), sub)
         if idx is None:
@@ -430,6 +478,8 @@ def _finish(prob: _Problem, st: _State, polished) -> RawSolution:
     )
     yu = jnp.where(pinf[:, None], pcert, yu)
     xu = jnp.where(dinf[:, None], dcert, xu)
+    bad = (st.status == int(QPStatus.INVALID_INPUT))[:, None]
+    xu, yu, zu = (jnp.where(bad, jnp.nan, v) for v in (xu, yu, zu))
     return RawSolution(xu, yu, zu, st.status, st.iters, prim, dual, gap, st.rho)
 
 
@@ -440,8 +490,8 @@ def admm_solve(P, q, A, l, u, x0, z0, y0, rho0, settings: QPSettings) -> RawSolu
         P, A: shared matrices.
         q: ``(B, n)``; l, u: ``(B, m)`` (``+-inf`` allowed).
         x0, z0, y0: ``(B, n)``, ``(B, m)``, ``(B, m)`` unscaled warm starts (zeros: cold start).
-        rho0: ``()`` initial rho of inequality rows; NaN: :func:`rho_estimate` of the scaled data
-            (``settings.rho_estimate`` without a warm start).
+        rho0: ``()`` initial rho of inequality rows (a warm start's); NaN: the settings' rule
+            (``settings.rho``, or :func:`rho_estimate` of the scaled data where it is ``None``).
         settings: static :class:`QPSettings`.
 
     Returns:

@@ -29,6 +29,18 @@ def _plain(settings: QPSettings):
     return plain
 
 
+def _shared_rho(rho0):
+    """One rho for a batch: the geometric mean of the members' finite, positive warm-start rho.
+
+    NaN (the settings' rule, see ``admm_solve``) where no member has one, so that cold or invalid
+    members do not pull the batch's rho.
+    """
+    good = jnp.isfinite(rho0) & (rho0 > 0)
+    logs = jnp.where(good, jnp.log(jnp.where(good, rho0, 1.0)), 0.0)
+    count = jnp.sum(good).astype(rho0.dtype)
+    return jnp.where(count > 0, jnp.exp(jnp.sum(logs) / jnp.maximum(count, 1.0)), jnp.nan)
+
+
 def _bcast(v, batched, size):
     return v if batched else jnp.broadcast_to(v, (size,) + v.shape)
 
@@ -47,10 +59,7 @@ def make_core(settings: QPSettings):
     def _rule(axis_size, in_batched, P, q, A, l, u, x0, z0, y0, rho0):
         Pb, qb, Ab, lb, ub, xb, zb, yb, rb = in_batched
         if settings.shared_batch and not Pb and not Ab:
-            if rb:  # one rho for the batch: geometric mean of the members' warm-start rho
-                rho = jnp.exp(jnp.mean(jnp.log(jnp.maximum(rho0, 1e-30))))
-            else:
-                rho = rho0
+            rho = _shared_rho(rho0) if rb else rho0
             r = admm_solve(
                 P,
                 _bcast(q, qb, axis_size),

@@ -36,6 +36,37 @@ def _support(y: jax.Array, l: jax.Array, u: jax.Array) -> jax.Array:
     return jnp.sum(up + lo, axis=-1)
 
 
+def matrices_valid(P: jax.Array, A: jax.Array) -> jax.Array:
+    """``()`` bool: ``P`` (n, n) and ``A`` (m, n) are finite and ``P`` is symmetric.
+
+    Symmetric means ``max |P - P'| <= sqrt(eps) max |P|``, the tolerance of the eager check.
+    Positive semidefiniteness is tested on the scaled ``P`` (:func:`semidefinite`).
+    """
+    finite = jnp.all(jnp.isfinite(P)) & jnp.all(jnp.isfinite(A))
+    tol = jnp.sqrt(jnp.finfo(P.dtype).eps) * jnp.max(jnp.abs(P))
+    return finite & (jnp.max(jnp.abs(P - P.T)) <= tol)
+
+
+def members_valid(q: jax.Array, l: jax.Array, u: jax.Array) -> jax.Array:
+    """``(B,)`` bool: finite ``q`` (B, n); bounds (B, m) without NaN, ``l <= u``, ``l < +inf``, ``u > -inf``.
+
+    Comparisons with NaN are false, so ``l <= u`` also rejects NaN bounds.
+    """
+    rows_ok = (l <= u) & (l < jnp.inf) & (u > -jnp.inf)
+    return jnp.all(jnp.isfinite(q), axis=-1) & jnp.all(rows_ok, axis=-1)
+
+
+def semidefinite(eigenvalues: jax.Array) -> jax.Array:
+    """``()`` bool: ascending eigenvalues (n,) of a symmetric matrix are those of a PSD matrix.
+
+    ``lambda_min >= -sqrt(eps) max(lambda_max, 0)``: rounding of a singular PSD matrix passes, a
+    negative curvature (a non-convex QP) fails.
+    """
+    tol = jnp.sqrt(jnp.finfo(eigenvalues.dtype).eps)
+    lo, hi = eigenvalues[0], eigenvalues[-1]
+    return jnp.isfinite(lo) & (lo >= -tol * jnp.maximum(hi, 0.0))
+
+
 class Residuals(NamedTuple):
     """Unscaled residuals and their tolerance scales, each ``(B,)``."""
 

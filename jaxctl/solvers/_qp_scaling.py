@@ -5,7 +5,8 @@ The scaled problem has ``P_s = c D P D``, ``q_s = c D q``, ``A_s = E A D``, ``l_
 ``x = D x_s``, ``y = E y_s / c``, ``z = z_s / E``.
 
 Matrices are shared by a batch of problems (leading axis ``B`` of ``q``); the cost scale uses the
-batch-wide ``||q||_inf`` so that one scaling, hence one KKT factorisation, serves the whole batch.
+median of the members' ``||q||_inf`` (OSQP's ``||q||_inf`` for one problem), so that one scaling,
+hence one KKT factorisation, serves the whole batch and an outlying member does not set it.
 """
 
 from __future__ import annotations
@@ -44,8 +45,16 @@ def _col_inf(M: jax.Array) -> jax.Array:
     return jnp.max(jnp.abs(M), axis=0, initial=0.0)
 
 
+def _median_norm(q: jax.Array, valid: jax.Array) -> jax.Array:
+    """Median over the ``valid`` members (B,) of ``||q_i||_inf`` (q: (B, n)); 0 if none is valid."""
+    norms = jnp.sort(jnp.where(valid, jnp.max(jnp.abs(q), axis=-1, initial=0.0), jnp.inf))
+    count = jnp.sum(valid)
+    mid = norms[jnp.maximum(count - 1, 0) // 2]
+    return jnp.where(count > 0, mid, 0.0)
+
+
 def ruiz_scale(
-    P: jax.Array, q: jax.Array, A: jax.Array, passes: int
+    P: jax.Array, q: jax.Array, A: jax.Array, passes: int, valid: jax.Array | None = None
 ) -> tuple[jax.Array, jax.Array, jax.Array, Scaling]:
     """Equilibrate ``P`` (n, n), ``A`` (m, n) and a batch of costs ``q`` (B, n).
 
@@ -54,6 +63,7 @@ def ruiz_scale(
         q: ``(B, n)`` linear costs of the batch.
         A: ``(m, n)`` constraint matrix.
         passes: number of Ruiz passes (0: identity scaling).
+        valid: ``(B,)`` members whose ``q`` counts for the cost scale (default: all).
 
     Returns:
         ``(P_s, q_s, A_s, scaling)``.
@@ -66,6 +76,7 @@ def ruiz_scale(
     c = jnp.ones((), dtype)
     if passes == 0:
         return P, q, A, Scaling(D, E, c)
+    valid = jnp.ones(q.shape[:1], bool) if valid is None else valid
 
     def one_pass(_, carry):
         P, q, A, D, E, c = carry
@@ -77,7 +88,7 @@ def ruiz_scale(
         D = D * d
         E = E * e
         cost = _limit(jnp.mean(_col_inf(P)))
-        qn = _limit(jnp.max(jnp.abs(q), initial=0.0))
+        qn = _limit(_median_norm(q, valid))
         ct = 1.0 / _limit(jnp.maximum(cost, qn))
         return P * ct, q * ct, A, D, E, c * ct
 

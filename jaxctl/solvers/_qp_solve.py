@@ -20,7 +20,9 @@ def validate_settings(s: QPSettings) -> None:
     """Raise ``ValueError`` for inconsistent :class:`QPSettings`."""
     if not isinstance(s, QPSettings):
         raise ValueError(f"settings must be a QPSettings, got {type(s).__name__}")
-    for name in ("rho", "sigma", "eps_prim_inf", "eps_dual_inf", "polish_delta"):
+    if s.rho is not None and not (np.isfinite(s.rho) and s.rho > 0):
+        raise ValueError(f"settings.rho must be None or finite and > 0, got {s.rho!r}")
+    for name in ("sigma", "eps_prim_inf", "eps_dual_inf", "polish_delta"):
         v = getattr(s, name)
         if not (np.isfinite(v) and v > 0):
             raise ValueError(f"settings.{name} must be finite and > 0, got {v!r}")
@@ -43,9 +45,15 @@ def validate_settings(s: QPSettings) -> None:
         raise ValueError("settings.adaptive_rho_tolerance must be >= 1")
     for name in ("scaling", "polish_refine_iter", "float32_iterations", "first_check"):
         v = getattr(s, name)
-        if not (isinstance(v, (int, np.integer)) and v >= 0):
-            raise ValueError(f"settings.{name} must be an integer >= 0, got {v!r}")
-    if s.first_check > s.max_iter:
+        may_be_auto = name in ("float32_iterations", "first_check")
+        if v is None and may_be_auto:
+            continue
+        if not (isinstance(v, (int, np.integer)) and not isinstance(v, bool) and v >= 0):
+            extra = " or None" if may_be_auto else ""
+            raise ValueError(f"settings.{name} must be an integer >= 0{extra}, got {v!r}")
+    if s.early_polish not in (None, True, False):
+        raise ValueError(f"settings.early_polish must be None, True or False, got {s.early_polish!r}")
+    if s.first_check is not None and s.first_check > s.max_iter:
         raise ValueError(f"settings.first_check must be <= max_iter, got {s.first_check} > {s.max_iter}")
     if s.kkt_solver not in _KKT_SOLVERS:
         raise ValueError(f"settings.kkt_solver must be one of {_KKT_SOLVERS}, got {s.kkt_solver!r}")
@@ -119,54 +127,67 @@ def _jitted(settings: QPSettings):
     return jax.jit(run)
 
 
-def solve_qp(
-    problem: QPProblem, settings: QPSettings = _DEFAULT_SETTINGS, init: QPSolution | None = None
-) -> QPSolution:
+def _parse_call(args, settings, init):
+    """``(problem, settings, init)`` from either call form of :func:`solve_qp`."""
+    if args and isinstance(args[0], tuple):
+        problem, rest = args[0], args[1:]
+    elif len(args) >= 5:
+        problem, rest = QPProblem(*args[:5]), args[5:]
+    else:
+        raise ValueError(
+            "call solve_qp(problem, settings=None, init=None) with a QPProblem(P, q, A, l, u), or "
+            f"solve_qp(P, q, A, l, u, settings=None, init=None); got {len(args)} positional arguments"
+        )
+    if len(rest) > 2:
+        raise ValueError(f"solve_qp takes at most settings and init after the problem, got {len(rest)} more")
+    given = dict(zip(("settings", "init"), rest))
+    if "settings" in given and settings is not None or "init" in given and init is not None:
+        raise ValueError("settings or init given twice (positionally and by keyword)")
+    settings = given.get("settings", settings)
+    init = given.get("init", init)
+    return problem, _DEFAULT_SETTINGS if settings is None else settings, init
+
+
+def solve_qp(*args, settings: QPSettings | None = None, init: QPSolution | None = None) -> QPSolution:
     """Solve ``min 1/2 x'Px + q'x  s.t.  l <= Ax <= u`` by ADMM (the OSQP algorithm).
 
-    Works under ``jit``, ``vmap`` (with unbatched ``P`` and ``A`` the batch shares one scaling
-    and factorisation) and reverse-mode ``grad`` (implicit differentiation of the KKT system).
+    Call it as ``solve_qp(problem, settings, init)`` with a :class:`QPProblem`, or OSQP-style as
+    ``solve_qp(P, q, A, l, u, settings=..., init=...)``. Works under ``jit`` (``settings`` is a
+    static argument: ``jax.jit(solve_qp)(problem, settings)`` compiles once per distinct
+    settings), ``vmap`` (with unbatched ``P`` and ``A`` the batch shares one scaling and
+    factorisation) and ``grad`` (implicit differentiation of the KKT system).
 
     Args:
         problem: :class:`QPProblem` with ``P`` (n, n), ``q`` (n,), ``A`` (m, n), ``l``, ``u``
-            (m,). Arrays are cast to their common floating dtype (float32 or float64).
-        settings: static :class:`QPSettings`.
+            (m,); or the five arrays. They are cast to their common floating dtype (float32 or
+            float64).
+        settings: :class:`QPSettings` (default: ``QPSettings()``, options chosen by the solver).
         init: a previous :class:`QPSolution` of a problem of the same shape to warm-start
-            ``x``, ``z``, ``y`` and ``rho``.
+            ``x``, ``z``, ``y`` and ``rho`` (a non-finite warm start is ignored under ``jit``).
 
     Returns:
-        :class:`QPSolution`; check ``status`` (a :class:`QPStatus` code).
+        :class:`QPSolution`; check ``status`` (a :class:`QPStatus` code). Under ``jit`` and
+        ``vmap``, invalid data comes back as ``INVALID_INPUT`` for the members it concerns; the
+        other members of a batch are solved as if it were absent.
 
     Raises:
         ValueError: invalid problem data or settings (checked before tracing; value checks only
             for concrete arrays).
 
-    Known problem (jax/jaxlib 0.10.2, CPU): batches split over several *CPU* devices
-    (``--xla_force_host_platform_device_count``) and run at the same time can hang, with every
-    thread idle: seen on a 2-core machine with 512 four-tank QPs per device (``shard_map`` or one
-    ``jit`` call per device). The smallest case found is a batched
-    ``jax.lax.linalg.triangular_solve`` (or ``jnp.linalg.eigh``) of 512 matrices per device, and
-    ``JAX_CPU_ENABLE_ASYNC_DISPATCH=false`` cures that case but not the QP. Two Python threads
-    solving half a batch each on one device hung the same way. One CPU device used by one thread
-    (the default) is not affected.
-
-    Fast batches: for a ``vmap`` over many problems with shared ``P``, ``A`` at tight tolerances,
-    the fastest settings measured (``benchmarks/qp.py`` set (a), eps 1e-7, one core) combine
-    ``early_polish=True``, ``float32_iterations=200``, a good fixed ``rho`` (or
-    ``rho_estimate=True``) and a late ``first_check`` (60), in a process that called
-    :func:`jaxctl.keep_freed_memory`: 20.9-24.1x faster than a warm-started OSQP loop with one
-    polish refinement (1.4e-9 from the reference), 18.4-19.9x with three (2.1e-11), in three
-    runs; ``first_check`` alone saves 22-32 % of the time per QP in each of them.
+    Known problem (jax/jaxlib 0.10.2, CPU): batches split over several *CPU* devices and run at
+    the same time can hang (``benchmarks/README.md``); one CPU device used by one thread (the
+    default) is not affected.
 
     Example:
         >>> import jax.numpy as jnp
-        >>> from jaxctl.solvers import QPProblem, QPSettings, solve_qp
-        >>> prob = QPProblem(jnp.eye(2), jnp.array([1.0, -1.0]), jnp.eye(2),
-        ...                  jnp.array([0.0, 0.0]), jnp.array([1.0, 1.0]))
-        >>> sol = solve_qp(prob, QPSettings(eps_abs=1e-8, eps_rel=1e-8))
-        >>> [round(float(v), 3) + 0.0 for v in sol.x]
-        [0.0, 1.0]
+        >>> from jaxctl.solvers import QPSettings, solve_qp
+        >>> P, q = jnp.eye(2), jnp.array([1.0, -1.0])
+        >>> A, l, u = jnp.eye(2), jnp.zeros(2), jnp.ones(2)
+        >>> sol = solve_qp(P, q, A, l, u, settings=QPSettings(eps_abs=1e-8, eps_rel=1e-8))
+        >>> [round(float(v), 3) + 0.0 for v in sol.x], int(sol.status)
+        ([0.0, 1.0], 0)
     """
+    problem, settings, init = _parse_call(args, settings, init)
     validate_settings(settings)
     P, q, A, l, u = validate_problem(problem)
     dtype = P.dtype
@@ -175,17 +196,12 @@ def solve_qp(
         x0 = jnp.zeros((n,), dtype)
         z0 = jnp.zeros((m,), dtype)
         y0 = jnp.zeros((m,), dtype)
-        # NaN asks the driver for its data-based estimate (QPSettings.rho_estimate)
-        rho0 = jnp.asarray(jnp.nan if settings.rho_estimate else settings.rho, dtype)
+        rho0 = jnp.asarray(jnp.nan, dtype)  # NaN: the settings' rule (settings.rho or the estimate)
     else:
         x0, z0, y0 = (jnp.asarray(v, dtype) for v in (init.x, init.z, init.y))
         rho0 = jnp.asarray(init.rho, dtype)
         if x0.shape != (n,) or z0.shape != (m,) or y0.shape != (m,) or rho0.shape != ():
             raise ValueError("init must be a QPSolution of a problem with the same n and m")
-        if _concrete(x0) and not (
-            np.all(np.isfinite(np.asarray(x0)))
-            and np.all(np.isfinite(np.asarray(y0)))
-            and np.all(np.isfinite(np.asarray(z0)))
-        ):
+        if _concrete(x0, y0, z0) and not all(np.all(np.isfinite(np.asarray(v))) for v in (x0, y0, z0)):
             raise ValueError("init must be finite")
     return _jitted(settings)(P, q, A, l, u, x0, z0, y0, rho0)

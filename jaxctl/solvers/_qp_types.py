@@ -12,9 +12,11 @@ equality rows written as ``l[i] == u[i]``.
 
 from __future__ import annotations
 
+import dataclasses
 from typing import NamedTuple
 
 import jax
+from jax.tree_util import register_static
 
 from .._status import Status
 
@@ -34,6 +36,7 @@ class QPStatus(Status):
     PRIMAL_INFEASIBLE_INACCURATE = 5
     DUAL_INFEASIBLE_INACCURATE = 6
     NUMERICAL_ERROR = 7
+    INVALID_INPUT = 8
 
     @classmethod
     def _messages(cls) -> dict[int, str]:
@@ -53,6 +56,11 @@ _MESSAGES = {
     5: "max_iter reached; primal infeasibility detected only with 10x looser tolerances.",
     6: "max_iter reached; dual infeasibility detected only with 10x looser tolerances.",
     7: "A non-finite value appeared in the iterates; the last finite iterate is returned.",
+    8: (
+        "Invalid data, found under jit/vmap where it cannot raise: l > u, a NaN bound, l = +inf or "
+        "u = -inf, a non-finite P, q or A, or a P that is not symmetric positive semidefinite; "
+        "x, y, z are NaN."
+    ),
 }
 
 #: Internal marker of a problem whose iterations still run (never returned).
@@ -77,102 +85,97 @@ class QPProblem(NamedTuple):
     u: jax.Array
 
 
-class QPSettings(NamedTuple):
-    """Static settings of :func:`solve_qp` (hashable: changing them recompiles).
+@register_static
+@dataclasses.dataclass(frozen=True)
+class QPSettings:
+    """Settings of :func:`solve_qp` (static: hashable, a valid ``jax.jit`` argument; a change recompiles).
 
-    Defaults are those of OSQP 1.0 (Python interface 1.1), except that polishing is off and
-    ``max_iter`` is rounded up to a multiple of ``check_interval``.
+    Options left at ``None`` are chosen by the solver from the problem (each says how below);
+    :meth:`osqp` gives OSQP 1.0's own defaults, for comparisons with OSQP. Usually only the
+    tolerances need setting. ``settings.replace(eps_abs=1e-6)`` (or ``_replace``, as for a
+    ``NamedTuple``) changes options.
 
     Attributes:
-        rho: initial ADMM step size of inequality rows (equality rows use ``1e3 * rho``, free rows
-            ``1e-6``).
-        rho_estimate: without a warm start, start from ``sqrt(lambda_min lambda_max)`` of the
-            scaled ``P`` instead of ``rho`` (the optimal step of a box-constrained QP,
-            Ghadimi et al. 2015; ``rho`` stays the fallback for ill-conditioned or singular
-            ``P``). Off by default (OSQP's rule). Measured on set (a) of ``benchmarks/qp.py``
-            (1,024 four-tank MPC QPs, eps 1e-7, early polish): the estimate is 0.0053 and the
-            mean iteration count falls from 104 (rho 0.1: OSQP's adaptation adopts ~0.0035 only
-            after 50 iterations) to 70 (a hand-tuned rho = 0.003 gives 54), the CPU time per QP
-            by 1.2-1.7x (same runs, 2 shared and loaded cores).
+        eps_abs, eps_rel: absolute and relative tolerances of the termination test (OSQP's).
+            Change them first: they set the accuracy and most of the run time.
+        eps_prim_inf, eps_dual_inf: tolerances of the infeasibility certificates.
+        max_iter: most ADMM iterations (rounded up to a multiple of ``check_interval``).
+        rho: initial ADMM step of inequality rows (equality rows use ``1e3 rho``, free rows
+            ``1e-6``). ``None``: estimated from the scaled ``P`` (``sqrt(lambda_min lambda_max)``,
+            the optimal step of a box-constrained QP; ``0.1`` where ``P`` is singular). Set it when
+            you know a good step for a family of problems.
         sigma: regularisation of the x-update.
-        alpha: over-relaxation parameter in ``(0, 2)``.
-        eps_abs: absolute tolerance of the termination test.
-        eps_rel: relative tolerance of the termination test.
-        eps_prim_inf: tolerance of the primal infeasibility certificate.
-        eps_dual_inf: tolerance of the dual infeasibility certificate.
-        max_iter: maximum number of ADMM iterations (rounded up to ``check_interval``).
-        check_interval: iterations between two termination checks (OSQP ``check_termination``).
-        first_check: iterations before the first termination check (0: ``check_interval``);
-            the later checks follow every ``check_interval``. A check with ``early_polish`` costs
-            as much as dozens of iterations on a shared batch, and a polish of a wrong active set
-            is wasted: checking late the first time pays where most problems need about that
-            many iterations anyway. Problems that converge sooner wait for it (warm starts
-            too). Set (a) of ``benchmarks/qp.py`` (early polish, rho 0.003, float32 iterations, one
-            polish refinement, freed memory kept, one core, same run): 83 -> 64 us per QP with
-            60 (55: no gain, 284 instead of 242 of the 1,024 members still run after the first
-            check, too many for the first compaction).
-        check_dualgap: also require the duality gap to meet the tolerances (as OSQP 1.0).
-        adaptive_rho: adapt rho from the ratio of primal and dual residuals.
-        adaptive_rho_interval: iterations between rho updates; a multiple of ``check_interval``
-            (an update is due at the first check at or past each multiple of it).
+        alpha: over-relaxation in ``(0, 2)``.
+        adaptive_rho: adapt rho from the ratio of primal and dual residuals (OSQP's rule; on a
+            shared batch, the geometric mean over the running members).
+        adaptive_rho_interval: iterations between rho updates, a multiple of ``check_interval``.
         adaptive_rho_tolerance: adopt a new rho only if it differs by this factor (>= 1).
-        scaling: number of Ruiz equilibration passes (0 disables scaling).
-        polish: try to polish the solution by an active-set KKT solve after ADMM.
+        check_interval: iterations between termination checks.
+        first_check: iterations before the first check (``0``: ``check_interval``). Later checks
+            follow every ``check_interval``. ``None``: ``2 check_interval`` on a shared batch
+            with early polish (a check costs dozens of iterations there, and few members are done
+            sooner), else ``check_interval``.
+        check_dualgap: also require the duality gap to meet the tolerances (as OSQP 1.0).
+        scaling: Ruiz equilibration passes (0 disables scaling).
+        polish: polish the solved members once more after ADMM (OSQP's ``polish``).
+        early_polish: at every check, also try an active-set KKT solve on the running members and
+            stop those whose polished point passes the termination test; the polished point is
+            preferred whenever it passes, so a SUCCESS is then exact up to rounding. ``None``: on
+            wherever there are constraint rows. Turn it off for problems with many more active rows
+            than variables (it then never succeeds and only costs).
         polish_delta: regularisation of the polishing KKT system.
         polish_refine_iter: iterative refinement steps of polishing.
-        kkt_solver: ``"cholesky"`` (triangular solves), ``"inverse"`` (explicit inverse of the
-            reduced KKT matrix, computed from its Cholesky factor whenever rho changes, applied
-            as a matrix product: several times faster for batches with shared ``P``, ``A``, a
-            little less accurate on ill-conditioned problems; the termination test always
-            measures the true residuals) or ``"auto"``: inverse for a shared batch of more than
-            one problem, Cholesky otherwise.
-        early_polish: at every termination check, also polish running problems (an active-set
-            KKT solve, as ``polish``) and stop a problem as soon as its polished point passes the
-            termination test. Reaches tight tolerances in far fewer iterations once the active
-            set is identified; costs one small factorisation per problem and check (on the
-            shared-batch path one ``min(m, n)``-sized Cholesky; problems with more active rows
-            than that are not polished). The status stays an honest SUCCESS: the polished point
-            meets the same test as an ADMM iterate.
+        kkt_solver: ``"cholesky"`` (triangular solves), ``"inverse"`` (an explicit inverse of the
+            reduced KKT matrix applied as a matrix product: faster for shared batches, slightly
+            less accurate on ill-conditioned problems) or ``"auto"`` (inverse for a shared batch
+            of more than one problem).
         shared_batch: under ``jax.vmap`` with unbatched ``P`` and ``A``, solve the batch with one
-            scaling, one factorisation and a batch-shared rho (matrix-matrix iterations). If
-            False, every member runs its own solver (own rho and factorisation).
+            scaling and factorisation and a batch-shared rho. ``False``: every member runs alone.
         float32_iterations: with float64 data, run up to this many ADMM iterations in float32
-            before float64 takes over (0: none; ignored for float32 data). Termination and
-            infeasibility tests, polishing residuals and the returned solution stay float64, so
-            a status means what it means without this option; during these iterations the early
-            polish factorises in float32 and refines in float64, and rho adapts only to members
-            whose residuals are above float32's rounding level. ADMM alone stalls near float32's
-            relative accuracy (~1e-7), so this pays where the early polish or loose tolerances
-            finish most problems, and costs up to the budget in extra iterations where they do
-            not (the MPC peer set at eps 1e-9, no polish: mean 167 -> 310 iterations at 200).
-            Set (a) of ``benchmarks/qp.py`` (eps 1e-7, early polish, rho 0.003, 200, one core):
-            the same iterations and 2.1e-11 accuracy, 7-20 % less time per QP (three runs); with
-            ``polish_refine_iter=1``, ``polish_delta=1e-8`` as well, 25-37 % less at 1.4e-9.
+            before float64 takes over (tests, polishing residuals and the solution stay float64,
+            so a status means the same). ``None``: 200 on a shared batch with early polish whose
+            scaled KKT matrix has a condition number of at most ``1e4``, else 0. ADMM alone
+            stalls near float32's accuracy (~1e-7): set 0 for tight tolerances without polishing.
     """
 
-    rho: float = 0.1
-    rho_estimate: bool = False
-    sigma: float = 1e-6
-    alpha: float = 1.6
     eps_abs: float = 1e-3
     eps_rel: float = 1e-3
     eps_prim_inf: float = 1e-4
     eps_dual_inf: float = 1e-4
     max_iter: int = 4000
-    check_interval: int = 25
-    check_dualgap: bool = True
+    rho: float | None = None
+    sigma: float = 1e-6
+    alpha: float = 1.6
     adaptive_rho: bool = True
     adaptive_rho_interval: int = 50
     adaptive_rho_tolerance: float = 5.0
+    check_interval: int = 25
+    first_check: int | None = None
+    check_dualgap: bool = True
     scaling: int = 10
     polish: bool = False
+    early_polish: bool | None = None
     polish_delta: float = 1e-6
     polish_refine_iter: int = 3
     kkt_solver: str = "auto"
-    early_polish: bool = False
     shared_batch: bool = True
-    float32_iterations: int = 0
-    first_check: int = 0
+    float32_iterations: int | None = None
+
+    def replace(self, **changes) -> QPSettings:
+        """A copy with ``changes`` applied (``QPSettings.replace(eps_abs=1e-6)``)."""
+        return dataclasses.replace(self, **changes)
+
+    _replace = replace  # the NamedTuple spelling, kept for code written against it
+
+    @classmethod
+    def osqp(cls, **changes) -> QPSettings:
+        """OSQP 1.0's defaults (Python interface 1.1), with ``changes`` applied.
+
+        For comparisons with OSQP: rho 0.1, no early polish, first check after ``check_interval``
+        iterations, no float32 iterations, no final polish.
+        """
+        base = cls(rho=0.1, early_polish=False, first_check=0, float32_iterations=0)
+        return base.replace(**changes)
 
 
 class QPSolution(NamedTuple):

@@ -95,6 +95,20 @@ def test_vmap_equals_loop_and_jit_equals_eager():
     np.testing.assert_allclose(eager.u, batched.u[0], atol=1e-7)
 
 
+def test_a_nan_scenario_does_not_sink_the_others():
+    # one scenario's state is NaN: its QPs are INVALID_INPUT, the other closed loops are unchanged
+    x0s = jnp.asarray(_x0s(6, seed=5))
+    loop = jax.jit(jax.vmap(lambda x0: _closed_loop(x0, steps=4)))
+    good = loop(x0s)
+    bad = loop(x0s.at[2].set(jnp.nan))
+    status = np.asarray(bad.controller_state.solution.status)
+    assert np.all(status[2] == QPStatus.INVALID_INPUT)
+    others = np.arange(6) != 2
+    assert np.all(status[others] == QPStatus.SUCCESS)
+    np.testing.assert_allclose(np.asarray(bad.u)[others], np.asarray(good.u)[others], atol=1e-7)
+    np.testing.assert_allclose(np.asarray(bad.x)[others], np.asarray(good.x)[others], atol=1e-7)
+
+
 def test_gradient_of_the_closed_loop_cost_in_the_input_weight():
     # d/d(log R scale) of sum ||x_k||^2 through every QP solve, against central differences
     x0 = jnp.asarray(X_MIN + np.array([10.0, 3.0, 8.0, 4.0]))

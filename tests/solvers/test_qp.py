@@ -15,6 +15,8 @@ from jaxctl.solvers import QPProblem, QPSettings, QPSolution, QPStatus, solve_qp
 from jaxctl.solvers._qp_solve import _jitted
 
 TIGHT = QPSettings(eps_abs=1e-9, eps_rel=1e-9, max_iter=20000)
+#: ADMM alone (no early polish), for tests of the iterations themselves
+ADMM = TIGHT._replace(early_polish=False)
 
 
 def random_qp(seed, n=6, m=9, eq=1, psd_rank=None):
@@ -66,10 +68,10 @@ def test_float32_iterations_single_problem(seed):
     prob = random_qp(seed, n=8, m=14)
     _, _, status_ref, obj_ref = clarabel_solve(*prob)
     assert status_ref == "Solved"
-    sol = solve_qp(prob, TIGHT._replace(float32_iterations=100))
+    sol = solve_qp(prob, ADMM._replace(float32_iterations=100))
     assert int(sol.status) == QPStatus.SUCCESS and int(sol.iterations) > 100
     assert abs(float(sol.objective) - obj_ref) <= 1e-7 * max(1.0, abs(obj_ref))
-    np.testing.assert_allclose(sol.x, solve_qp(prob, TIGHT).x, atol=1e-6)
+    np.testing.assert_allclose(sol.x, solve_qp(prob, ADMM).x, atol=1e-6)
 
 
 def test_first_check_single_problem():
@@ -203,7 +205,7 @@ def test_float32():
 def test_polish_reaches_high_accuracy():
     prob = random_qp(9, n=8, m=14)
     x_ref, _, _, _ = clarabel_solve(*prob)
-    for s, ok in ((QPSettings(), False), (QPSettings(eps_abs=1e-5, eps_rel=1e-5), True)):
+    for s, ok in ((QPSettings.osqp(), False), (QPSettings.osqp(eps_abs=1e-5, eps_rel=1e-5), True)):
         plain = solve_qp(prob, s)
         polished = solve_qp(prob, s._replace(polish=True))
         assert int(polished.status) == QPStatus.SUCCESS
@@ -212,16 +214,6 @@ def test_polish_reaches_high_accuracy():
         # at eps 1e-3 the active-set guess is wrong and polishing is (rightly) rejected
         assert err_pol <= err_plain
         assert (err_pol < 1e-7) == ok
-
-
-def test_indefinite_inside_jit_is_a_status_not_nan():
-    P = -np.eye(2)
-    prob = QPProblem(*map(jnp.asarray, (P, np.zeros(2), np.eye(2), -np.ones(2), np.ones(2))))
-    sol = jax.jit(solve_qp)(prob)  # no value validation on tracers
-    assert int(sol.status) == QPStatus.NUMERICAL_ERROR
-    assert all(np.all(np.isfinite(np.asarray(v))) for v in (sol.x, sol.y, sol.z))
-    with pytest.raises(RuntimeError, match="NUMERICAL_ERROR"):
-        raise_if_failed(sol)
 
 
 @pytest.mark.parametrize(

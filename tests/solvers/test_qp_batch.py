@@ -137,7 +137,7 @@ def test_float32_iterations_hand_over_to_float64():
     # without polishing, float32 iterates cannot meet eps 1e-9: float64 takes over after 50
     (P, A, q, l, u), x_ref = _tank()
     k = 8
-    s = QPSettings(eps_abs=1e-9, eps_rel=0.0, max_iter=20000, rho=0.003)
+    s = QPSettings(eps_abs=1e-9, eps_rel=0.0, max_iter=20000, rho=0.003, early_polish=False)
     plain = _vsolve(s, P, A, q[:k], l[:k], u[:k])
     mixed = _vsolve(s._replace(float32_iterations=50), P, A, q[:k], l[:k], u[:k])
     assert np.all(np.asarray(mixed.status) == QPStatus.SUCCESS)

@@ -1,4 +1,4 @@
-"""``QPSettings.rho_estimate`` (data-based initial rho) and the benchmark's baseline selection."""
+"""The data-based initial rho (``QPSettings.rho = None``, the default) and the benchmark's baseline selection."""
 
 import jax
 import jax.numpy as jnp
@@ -10,7 +10,7 @@ from test_qp import TIGHT, random_qp
 from jaxctl.solvers import QPProblem, QPSettings, QPStatus, solve_qp
 from jaxctl.solvers._qp_admm import rho_estimate, scaling_of
 
-EST = TIGHT._replace(rho_estimate=True)
+EST = TIGHT  # rho=None: the estimate
 
 
 def _scaled_p(prob, passes=10):
@@ -23,12 +23,12 @@ def test_rho_estimate_formula_and_fallback():
     prob = random_qp(5, n=8, m=14)
     Ps = _scaled_p(prob)
     ev = np.linalg.eigvalsh(Ps)
-    est = float(rho_estimate(jnp.asarray(Ps), 0.1))
+    est = float(rho_estimate(jnp.linalg.eigvalsh(jnp.asarray(Ps)), 0.1))
     np.testing.assert_allclose(est, np.sqrt(ev[0] * ev[-1]), rtol=1e-10)
     # singular cost (rank 3 of 8) and an LP: the fallback
     sing = _scaled_p(random_qp(5, n=8, m=14, psd_rank=3))
-    assert float(rho_estimate(jnp.asarray(sing), 0.1)) == 0.1
-    assert float(rho_estimate(jnp.zeros((3, 3)), 0.25)) == 0.25
+    assert float(rho_estimate(jnp.linalg.eigvalsh(jnp.asarray(sing)), 0.1)) == 0.1
+    assert float(rho_estimate(jnp.zeros(3), 0.25)) == 0.25
 
 
 @pytest.mark.parametrize("seed", [31, 32])
@@ -48,19 +48,19 @@ def test_rho_estimate_solves_to_clarabel(seed):
 def test_rho_estimate_yields_to_warm_start():
     prob = random_qp(33, n=8, m=14)
     sol = solve_qp(prob, EST)
-    # a warm start carries its own rho: the estimate must not replace it
+    # a warm start carries its own rho: neither the estimate nor settings.rho replaces it
     warm = solve_qp(prob, EST, init=sol._replace(rho=jnp.asarray(0.5)))
-    plain = solve_qp(prob, TIGHT, init=sol._replace(rho=jnp.asarray(0.5)))
+    plain = solve_qp(prob, TIGHT._replace(rho=0.2), init=sol._replace(rho=jnp.asarray(0.5)))
     np.testing.assert_allclose(warm.x, plain.x, atol=1e-12)
     assert int(warm.iterations) == int(plain.iterations)
 
 
 def test_rho_estimate_cuts_four_tank_iterations_and_vmap_equals_loop():
     P, A, q, l, u = four_tank_mpc(8, seed=4)
-    s = QPSettings(eps_abs=1e-7, eps_rel=1e-7, early_polish=True)
+    s = QPSettings(eps_abs=1e-7, eps_rel=1e-7, early_polish=True, rho=0.1)
     prob = QPProblem(P, q, A, l, u)
     base = jax.vmap(lambda p: solve_qp(p, s), in_axes=(QPProblem(None, 0, None, 0, 0),))(prob)
-    est_s = s._replace(rho_estimate=True)
+    est_s = s._replace(rho=None)
     est = jax.vmap(lambda p: solve_qp(p, est_s), in_axes=(QPProblem(None, 0, None, 0, 0),))(prob)
     assert np.all(np.asarray(est.status) == QPStatus.SUCCESS)
     np.testing.assert_allclose(est.x, base.x, atol=1e-6)
