@@ -125,7 +125,8 @@ def solve_qp(
     """Solve ``min 1/2 x'Px + q'x  s.t.  l <= Ax <= u`` by ADMM (the OSQP algorithm).
 
     Works under ``jit``, ``vmap`` (with unbatched ``P`` and ``A`` the batch shares one scaling
-    and factorisation) and reverse-mode ``grad`` (implicit differentiation of the KKT system).
+    and factorisation) and first derivatives in forward and reverse mode (``jvp``, ``jacfwd``,
+    ``grad``, ``jacrev``: implicit differentiation of the KKT system of ``x``, ``y``, ``z``).
 
     Args:
         problem: :class:`QPProblem` with ``P`` (n, n), ``q`` (n,), ``A`` (m, n), ``l``, ``u``
