@@ -155,7 +155,8 @@ def solve_qp(*args, settings: QPSettings | None = None, init: QPSolution | None 
     ``solve_qp(P, q, A, l, u, settings=..., init=...)``. Works under ``jit`` (``settings`` is a
     static argument: ``jax.jit(solve_qp)(problem, settings)`` compiles once per distinct
     settings), ``vmap`` (with unbatched ``P`` and ``A`` the batch shares one scaling and
-    factorisation) and ``grad`` (implicit differentiation of the KKT system).
+    factorisation) and first derivatives in forward and reverse mode (``jvp``, ``jacfwd``,
+    ``grad``, ``jacrev``: implicit differentiation of the KKT system of ``x``, ``y``, ``z``).
 
     Args:
         problem: :class:`QPProblem` with ``P`` (n, n), ``q`` (n,), ``A`` (m, n), ``l``, ``u``
