@@ -15,8 +15,9 @@ from ..solvers import QPProblem, QPSettings, QPSolution, solve_qp
 
 __all__ = ["CondensedMPC", "MPCState", "condensed_mpc", "linear_mpc"]
 
-#: Default QP settings of :func:`linear_mpc`: tight tolerances, early polish (exact active set).
-MPC_SETTINGS = QPSettings(eps_abs=1e-7, eps_rel=1e-7, early_polish=True)
+#: Default QP settings of :func:`linear_mpc`: tight tolerances, the rest chosen by the solver (early
+#: polish, so that a SUCCESS is the exact active-set solution up to rounding).
+MPC_SETTINGS = QPSettings(eps_abs=1e-7, eps_rel=1e-7)
 
 
 class CondensedMPC(NamedTuple):
@@ -130,9 +131,9 @@ def linear_mpc(A, B, Q, R, N: int, *, P_f=None, u_min=None, u_max=None, x_min=No
     (initial states, references, disturbances) leaves ``P`` and ``A`` of the QP unbatched and
     :func:`~jaxctl.solvers.solve_qp` takes its shared-matrix batch path (one factorisation,
     matrix-matrix iterations). Arguments are those of :func:`condensed_mpc`, plus ``settings`` for the
-    QP solver (default: eps 1e-7 with early polish). The input cost is on ``u`` itself: a state
-    reference that needs a non-zero steady input is reached with an offset, so work in deviation
-    coordinates of the equilibrium to track.
+    QP solver (default: eps 1e-7, every other option the solver's choice). The input cost is on
+    ``u`` itself: a state reference that needs a non-zero steady input is reached with an offset, so
+    work in deviation coordinates of the equilibrium to track.
 
     A failed solve (status other than SUCCESS) still applies its ``u_0`` projected on the input bounds;
     ``state.solution.status`` says so, sample by sample.

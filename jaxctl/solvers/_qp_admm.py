@@ -23,7 +23,13 @@ Precision: with ``settings.float32_iterations``, each phase first runs its block
 ADMM iterations (and a float32 early-polish factorisation) until that many iterations have run in
 all, then in the data's precision. The state between blocks and every test stay float64.
 
-Phases: :func:`_setup` (scaling, rho, factorisation), :func:`_iterate` (the ADMM steps of a
+Validity: :func:`_setup` checks the data once before the iterations (finite, symmetric matrices, a
+positive semidefinite ``P`` from the eigenvalues that also give the rho estimate; per member finite
+``q`` and consistent bounds). Invalid members start with the status ``INVALID_INPUT`` and neutral
+data, so that they take no part in the batch's shared row classes, cost scale and rho; diverging
+members leave the shared rho once their iterate is no longer finite (``NUMERICAL_ERROR``).
+
+Phases: :func:`_setup` (validity, scaling, rho, factorisation), :func:`_iterate` (the ADMM steps of a
 block), :func:`_check` and :func:`_adapt_rho` (tests, freezing, rho update), :func:`_polish`,
 :func:`_finish` (unscaling, certificates, result). :func:`_drive` owns the ``while_loop``s; the
 static :class:`_Config` is built once from the settings.
@@ -440,9 +446,7 @@ def _drive(cfg: _Config, prob: _Problem, data: _Data, state: _State) -> _State:
             return more if cap is None else more & (c.k < cap)
 
         if cfg.low_iters:
-            sub = lax.while_loop(
-                partial(cond, cap=prob.low_cap), partial(_step, cfg, prob, d, low=True), sub
-            )
+            sub = lax.while_loop(partial(cond, cap=prob.low_cap), partial(_step, cfg, prob, d, low=True), sub)
         sub = lax.while_loop(cond, partial(_step, cfg, prob, d, low=False), sub)
         if idx is None:
             st = sub

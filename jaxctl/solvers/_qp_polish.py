@@ -1,4 +1,4 @@
-"""Active-set KKT solves: OSQP solution polishing and the adjoint system of implicit gradients.
+"""Active-set KKT solves: OSQP solution polishing and the linear system of implicit derivatives.
 
 At a solution, rows are guessed active as in OSQP's ``polish.c``: lower-active when
 ``z - l < -y``, upper-active when ``u - z < y`` (equality rows are always active). With ``a`` the

@@ -10,7 +10,6 @@ import pytest
 from hypothesis import given, settings
 from qp_data import clarabel_solve
 
-from jaxctl import raise_if_failed
 from jaxctl.solvers import QPProblem, QPSettings, QPSolution, QPStatus, solve_qp
 from jaxctl.solvers._qp_solve import _jitted
 

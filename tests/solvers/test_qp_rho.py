@@ -1,4 +1,4 @@
-"""The data-based initial rho (``QPSettings.rho = None``, the default) and the benchmark's baseline selection."""
+"""The data-based initial rho (``QPSettings.rho = None``, the default) and the benchmark baselines."""
 
 import jax
 import jax.numpy as jnp

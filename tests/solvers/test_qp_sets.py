@@ -1,7 +1,7 @@
 """The QP solver on the shared peer test sets (skipped when ../shared is absent).
 
 The 60 MPC problems run at eps_abs 1e-9, eps_rel 0 in two vmapped calls (one per problem shape,
-so two compilations), in float64 and after 200 float32 iterations. The 36 small Maros-Meszaros
+so two compilations) at the defaults and after 200 float32 iterations. The 36 small Maros-Meszaros
 problems compile once per shape and are ``slow`` (run with ``JAXCTL_SLOW=1``).
 """
 
@@ -17,7 +17,7 @@ from jaxctl.solvers import QPProblem, QPSettings, QPStatus, solve_qp
 
 # float32_iterations: the float64 continuation must reach 1e-9 and no transient step after the
 # switch may certify infeasibility (LIPMWALK16 did, before the noise floor followed float32)
-@pytest.mark.parametrize("f32_its", [0, 200])
+@pytest.mark.parametrize("f32_its", [None, 200])
 def test_mpc_set_matches_clarabel(f32_its):
     if not MPC_DIR.is_dir():
         pytest.skip(f"{MPC_DIR} absent")
