@@ -9,31 +9,49 @@ Workloads:
       8% of the problems. 40 variables, 120 rows, shared P and A.
   (b) the 60 MPC problems of ../shared/qp/mpc_qpbenchmark (eps_abs 1e-9, eps_rel 0).
   (c) the 36 small Maros-Meszaros problems of ../shared/qp/maros_meszaros (eps 1e-6).
+  (d) seeded condensed-MPC families nobody tuned the solver for (``qp_data.FAMILY_D``, 1,024 QPs
+      per member from ``qp_data.mpc_family``): random plants (stable, spectral radius 0.9;
+      marginally stable, every eigenvalue on the unit circle; slightly unstable, one mode of
+      modulus 1.03-1.08) of 2-12 states, 1-4 inputs, horizons 10-30, random diagonal Q and R,
+      terminal cost from the DARE; input boxes |u| <= 1 on every member, rate boxes
+      |u_k - u_{k-1}| <= 0.3 (u_{-1} drawn per problem) and state boxes |x_k| <= 1 on some; every
+      QP feasible (infeasible draws are drawn again). Rows per member: the library defaults at
+      eps 1e-6 (``QPSettings(eps_abs=1e-6, eps_rel=1e-6)``, nothing else set: the row follows the
+      defaults as they change), six hand-set variants (``tuned_d``: early polish, rho, rho_estimate,
+      float32 iterations, one polish refinement, a late first check) and the OSQP loop at eps 1e-5;
+      then a summary per member: the defaults against the fastest hand-tuned row that solved
+      every problem within 1e-6 of the reference ("gap" = defaults' time / its time).
 
 Solvers: jaxctl (``jax.vmap(solve_qp)``; per problem for (c)), OSQP 1.1 (Python loop, warm
 started through ``update``), Clarabel (Python loop); for (a) also, where installed, qpax and
 jaxopt ``BoxOSQP`` (``jax.vmap`` over the batch, float64; a note is printed and the rows are
 skipped when a package is absent). Times are per QP after compilation, median of
-repeats; deviations are max |x - x_ref|. For (a) x_ref is Clarabel at tolerance 1e-10 refined
+repeats; deviations are max |x - x_ref|. For (a) and (d) x_ref is Clarabel at tolerance 1e-10 refined
 by an exact active-set KKT solve (``qp_data.reference_solve``): Clarabel alone is only ~1e-3
 accurate in x there (its gap test bounds the objective error, and P has eigenvalues down to 0.012),
 which is what stalled the earlier "accuracy vs Clarabel" at ~4e-5. For (b), (c) x_ref is Clarabel.
 "ratio" is the time of the OSQP loop (eps 1e-5) divided by the row's time, in the same run.
 
-Usage: ``python benchmarks/qp.py [--json] [--sets abc] [--repeats 3] [--baselines LIST] [--cores 1]
-[--keep-memory]``.
+Set (a) has a "jaxctl defaults eps 1e-6" row too, the same settings as set (d)'s.
+
+Usage: ``python benchmarks/qp.py [--json] [--sets abcd] [--repeats 3] [--baselines LIST]
+[--members LIST] [--cores 1] [--keep-memory]``.
 ``--baselines`` picks the comparison rows of set (a) (comma list of osqp, clarabel, qpax, jaxopt, or
 ``all``); the default leaves out jaxopt, whose row alone takes ~14 min on 2 cores (see
 ``_jax_rows``). OSQP runs always: it defines the ratio column. ``--cores 1`` pins the whole run (jaxctl
 and the baselines) to one CPU core (see ``_common``). ``--keep-memory`` makes glibc's malloc keep
 freed memory for the whole run (``jaxctl.keep_freed_memory``; the baselines run in the same
 process): XLA's per-call buffers then stop page-faulting (~10,000 faults per call of set (a)).
+``--members`` picks set (d)'s members by name (comma list; default all); ``--json`` adds their
+summaries under ``"family_d"``. Set (d) compiles seven solver variants per member (the bulk of its
+run time) and solves 1,024 references per member once per process.
 """
 
 from __future__ import annotations
 
 import sys
 import time
+from typing import NamedTuple
 
 from _common import apply_cores_option
 
@@ -50,6 +68,7 @@ from _common import (  # noqa: E402
     benchmark_parser,
     describe,
     dumps,
+    format_table,
     interleaved_medians,
     median_time,
     progress,
@@ -63,6 +82,15 @@ import qp_data  # noqa: E402  (the QP sets, four-tank QPs and reference solves)
 #: Comparison rows of set (a) run by default (``--baselines``); jaxopt only on request.
 BASELINES = ("osqp", "clarabel", "qpax", "jaxopt")
 DEFAULT_BASELINES = ("osqp", "clarabel", "qpax")
+
+#: The library defaults at eps 1e-6 (sets a and d): nothing else set, so the row follows the defaults.
+DEFAULTS_ROW = "jaxctl defaults eps 1e-6"
+DEFAULTS = QPSettings(eps_abs=1e-6, eps_rel=1e-6)
+#: The row that defines the ratio column (sets a and d).
+OSQP_RATIO_ROW = "OSQP loop warm eps 1e-5"
+OSQP_RATIO_KW = dict(eps_abs=1e-5, eps_rel=1e-5)
+#: A hand-tuned row of set (d) counts as accurate within this max |x - x_ref| (and all solved).
+BEST_TOL = 1e-6
 
 
 def parse_baselines(text: str) -> tuple[str, ...]:
@@ -172,15 +200,58 @@ def _jax_rows(P, q, A, l, u, x_ref, repeats, baselines):
     return rows
 
 
+def _jaxctl_rows(workload, variants, data, x_ref, repeats):
+    """Rows of jaxctl's ``jax.vmap(solve_qp)`` on a shared-``P``, ``A`` batch, one per variant.
+
+    ``variants``: ``{name: (QPSettings, dtype)}``; ``data``: ``(P (n, n), q (B, n), A (m, n),
+    l (B, m), u (B, m))``; ``x_ref``: ``(B, n)``. Each variant is compiled first, then all are timed
+    round robin (each call takes well under a second on these sets), so that a slow spell of the
+    machine hits every row alike: ``3 * repeats`` rounds.
+    """
+    P, q, A, l, u = data
+    n_qp = q.shape[0]
+    in_axes = (QPProblem(None, 0, None, 0, 0),)
+    calls, sols = {}, {}
+    for name, (s, dt) in variants.items():
+        batch = QPProblem(*(jnp.asarray(v, dt) for v in (P, q, A, l, u)))
+        f = jax.jit(jax.vmap(lambda p, s=s: solve_qp(p, s), in_axes=in_axes))
+        sols[name] = jax.block_until_ready(f(batch))
+        calls[name] = lambda f=f, batch=batch: jax.block_until_ready(f(batch))
+    times = interleaved_medians(calls, 3 * repeats)
+    rows = []
+    for name, sol in sols.items():
+        ok = float(np.mean(np.asarray(sol.status) == int(QPStatus.SUCCESS)))
+        dev = float(np.abs(np.asarray(sol.x, np.float64) - x_ref).max())
+        it = np.asarray(sol.iterations)
+        row = _row(workload, name, times[name] / n_qp, float(np.mean(it)), ok, dev)
+        rows.append(row | {"max_iter": int(it.max())})
+    return rows
+
+
+def _osqp_row(workload, name, problems, x_ref, repeats, **kw):
+    """The row of the warm-started OSQP loop (:func:`_osqp_loop`) with settings ``kw``."""
+    t, (xs, its, ok) = _osqp_loop(problems, repeats, **kw)
+    dev = float(np.abs(np.stack(xs) - x_ref).max())
+    return _row(workload, name, t, float(np.mean(its)), ok / len(problems), dev) | {"max_iter": int(max(its))}
+
+
+def _add_ratio(rows, reference=OSQP_RATIO_ROW):
+    """Set each row's ``ratio``: the time of the row named ``reference`` over the row's time."""
+    t_ref = next(r["us_per_qp"] for r in rows if r["solver"] == reference)
+    for r in rows:
+        r["ratio"] = t_ref / r["us_per_qp"]
+    return rows
+
+
 def bench_a(repeats, baselines=DEFAULT_BASELINES, n_qp=1024):
     P, A, q, l, u = qp_data.four_tank_mpc(n_qp)
     problems = [(P, q[i], A, l[i], u[i]) for i in range(n_qp)]
     x_ref = np.stack([qp_data.reference_solve(*p)[0] for p in problems])
-    rows = []
     tight = QPSettings(eps_abs=1e-7, eps_rel=1e-7)
     early = tight._replace(early_polish=True)
     fast = early._replace(rho=0.003, float32_iterations=200)  # float32 ADMM, float64 tests
     variants = {
+        DEFAULTS_ROW: (DEFAULTS, "f8"),
         "jaxctl f64 eps 1e-7 early polish": (early, "f8"),
         "jaxctl f64 eps 1e-7 early polish rho 0.003": (early._replace(rho=0.003), "f8"),
         "jaxctl f64 eps 1e-7 early polish rho_estimate": (early._replace(rho_estimate=True), "f8"),
@@ -193,49 +264,26 @@ def bench_a(repeats, baselines=DEFAULT_BASELINES, n_qp=1024):
             fast._replace(polish_refine_iter=1, polish_delta=1e-8, first_check=60), "f8"),
         "jaxctl f64 eps 1e-7 early polish rho_estimate f32 its": (
             early._replace(rho_estimate=True, float32_iterations=200), "f8"),
-        "jaxctl f64 eps 1e-6": (tight._replace(eps_abs=1e-6, eps_rel=1e-6), "f8"),
-        "jaxctl f64 eps 1e-6 cholesky": (
-            tight._replace(eps_abs=1e-6, eps_rel=1e-6, kkt_solver="cholesky"), "f8"),
+        "jaxctl f64 eps 1e-6 cholesky": (DEFAULTS._replace(kkt_solver="cholesky"), "f8"),
         "jaxctl f32 eps 1e-4": (QPSettings(eps_abs=1e-4, eps_rel=1e-4), "f4"),
     }  # fmt: skip
-    in_axes = (QPProblem(None, 0, None, 0, 0),)
-    calls, sols = {}, {}
-    for name, (s, dt) in variants.items():
-        data = QPProblem(*(jnp.asarray(v, dt) for v in (P, q, A, l, u)))
-        f = jax.jit(jax.vmap(lambda p, s=s: solve_qp(p, s), in_axes=in_axes))
-        sols[name] = jax.block_until_ready(f(data))
-        calls[name] = lambda f=f, data=data: jax.block_until_ready(f(data))
-    # round robin over the variants (each call takes well under a second), so that a slow spell of
-    # the machine hits every row alike; three times the repeats of the baselines
-    times = interleaved_medians(calls, 3 * repeats)
-    for name, sol in sols.items():
-        t = times[name] / n_qp
-        ok = float(np.mean(np.asarray(sol.status) == int(QPStatus.SUCCESS)))
-        dev = float(np.abs(np.asarray(sol.x, np.float64) - x_ref).max())
-        it = np.asarray(sol.iterations)
-        rows.append(_row("a", name, t, float(np.mean(it)), ok, dev) | {"max_iter": int(it.max())})
+    rows = _jaxctl_rows("a", variants, (P, q, A, l, u), x_ref, repeats)
     rows += _jax_rows(P, q, A, l, u, x_ref, repeats, baselines)
     for name, kw in {
-        "OSQP loop warm eps 1e-5": dict(eps_abs=1e-5, eps_rel=1e-5),
+        OSQP_RATIO_ROW: OSQP_RATIO_KW,
         "OSQP loop warm eps 1e-7": dict(eps_abs=1e-7, eps_rel=1e-7),
         "OSQP loop warm eps 1e-3 polish": dict(polish=True),
         # OSQP given jaxctl's hand-set rho: its adaptation finds a similar rho by itself
         "OSQP loop warm eps 1e-5 rho 0.003": dict(eps_abs=1e-5, eps_rel=1e-5, rho=0.003),
         "OSQP loop warm eps 1e-5 rho 0.003 polish": dict(eps_abs=1e-5, eps_rel=1e-5, rho=0.003, polish=True),
     }.items():
-        t, (xs, its, ok) = _osqp_loop(problems, repeats, **kw)
-        dev = float(np.abs(np.stack(xs) - x_ref).max())
-        row = _row("a", name, t, float(np.mean(its)), ok / n_qp, dev)
-        rows.append(row | {"max_iter": int(max(its))})
+        rows.append(_osqp_row("a", name, problems, x_ref, repeats, **kw))
     if "clarabel" in baselines:
         t, out = _clarabel_loop(problems, 1)
         rows.append(_row("a", "Clarabel loop", t, float("nan"),
                          float(np.mean([o[2] == "Solved" for o in out])),
                          float(np.abs(np.stack([o[0] for o in out]) - x_ref).max())))  # fmt: skip
-    t_osqp = next(r["us_per_qp"] for r in rows if r["solver"] == "OSQP loop warm eps 1e-5")
-    for r in rows:
-        r["ratio"] = t_osqp / r["us_per_qp"]
-    return rows
+    return _add_ratio(rows)
 
 
 def bench_b(repeats):
@@ -301,27 +349,113 @@ def bench_c(repeats):
     ]
 
 
-def main(argv=None) -> int:
-    ap = benchmark_parser(__doc__, cores=True, keep_memory=True)
-    ap.add_argument("--sets", default="abc", help="workloads to run, e.g. 'a' or 'abc'")
-    ap.add_argument("--baselines", default=",".join(DEFAULT_BASELINES),
-                    help="set (a) comparison rows: comma list of osqp, clarabel, qpax, jaxopt, or "
-                    "'all' (default leaves out jaxopt, ~14 min on 2 cores)")  # fmt: skip
-    args = ap.parse_args(argv)
-    baselines = parse_baselines(args.baselines)
-    rows = []
-    if "a" in args.sets:
-        rows += bench_a(args.repeats, baselines)
-    if "b" in args.sets and qp_data.MPC_DIR.is_dir():
-        rows += bench_b(args.repeats)
-    if "c" in args.sets and qp_data.MM_DIR.is_dir():
-        rows += bench_c(args.repeats)
-    if args.json:
-        print(dumps({"rows": rows, "device": str(jax.devices()[0]), "cores": describe(CORES),
-                     "keep_memory": KEEP_MEMORY}))  # fmt: skip
-        return 0
-    print(f"jaxctl QP benchmark, {describe(CORES, KEEP_MEMORY)}")
-    w = max(44, *(len(r["solver"]) for r in rows))
+def tuned_d() -> dict:
+    """The hand-tuned rows of set (d): hand-set options on top of :data:`DEFAULTS`, the same for every
+    member (the options tuned on set (a), at a few values; nothing is searched per member)."""
+    ep = DEFAULTS._replace(early_polish=True)
+    fast = ep._replace(rho_estimate=True, float32_iterations=200, polish_refine_iter=1, polish_delta=1e-8)
+    return {
+        "jaxctl eps 1e-6 early polish": ep,
+        "jaxctl eps 1e-6 early polish rho 0.01": ep._replace(rho=0.01),
+        "jaxctl eps 1e-6 early polish rho 0.001": ep._replace(rho=0.001),
+        "jaxctl eps 1e-6 early polish rho_estimate": ep._replace(rho_estimate=True),
+        "jaxctl eps 1e-6 early polish rho_estimate f32 its refine 1": fast,
+        "jaxctl eps 1e-6 early polish rho_estimate f32 its refine 1 first check 60": fast._replace(
+            first_check=60
+        ),
+    }
+
+
+def select_members(text: str | None) -> tuple:
+    """``"a,b"`` -> those members of ``qp_data.FAMILY_D`` (in its order); ``None`` or ``""``: all."""
+    if not text:
+        return qp_data.FAMILY_D
+    names = {t.strip() for t in text.split(",") if t.strip()}
+    known = {spec.name for spec in qp_data.FAMILY_D}
+    if names - known:
+        raise SystemExit(f"unknown members {sorted(names - known)}; choose from {sorted(known)}")
+    return tuple(spec for spec in qp_data.FAMILY_D if spec.name in names)
+
+
+class FamilyResult(NamedTuple):
+    """Set (d): ``rows`` (as the other sets', each with its ``member``) and ``summary`` (one dict per
+    member: :func:`_summary`)."""
+
+    rows: list
+    summary: list
+
+
+def _summary(spec, batch, rows, tuned) -> dict:
+    """One member's summary: sizes, kind, boxes, activity, the defaults row and the best hand-tuned row.
+
+    The best hand-tuned row is the fastest of the rows named in ``tuned`` that solved every problem
+    within :data:`BEST_TOL` of the reference (``None`` where none did); ``gap`` is the defaults'
+    time over its time.
+    """
+    by_name = {r["solver"]: r for r in rows}
+    d = by_name[DEFAULTS_ROW]
+    good = [by_name[k] for k in tuned if by_name[k]["success"] == 1.0 and by_name[k]["max_dev"] <= BEST_TOL]
+    best = min(good, key=lambda r: r["us_per_qp"]) if good else None
+    act = qp_data.family_activity(spec, batch)
+    return dict(
+        member=spec.name, n_x=spec.n_x, n_u=spec.n_u, N=spec.N, n=batch.A.shape[1], m=batch.A.shape[0],
+        kind=spec.kind, boxes="+".join(spec.boxes), active_input_rows=act["input_rows"],
+        problems_active_state=act.get("state_problems", float("nan")),
+        defaults_us_per_qp=d["us_per_qp"], defaults_ratio=d["ratio"], defaults_max_dev=d["max_dev"],
+        defaults_success=d["success"], best_hand_tuned=best and best["solver"],
+        best_us_per_qp=best["us_per_qp"] if best else float("nan"),
+        best_ratio=best["ratio"] if best else float("nan"),
+        gap_defaults_best=d["us_per_qp"] / best["us_per_qp"] if best else float("nan"),
+        osqp_us_per_qp=by_name[OSQP_RATIO_ROW]["us_per_qp"],
+    )  # fmt: skip
+
+
+def bench_d(repeats, n_qp=1024, members=None, tuned=None) -> FamilyResult:
+    """Set (d): the seeded condensed-MPC families ``qp_data.FAMILY_D`` (or ``members``, specs).
+
+    Per member: the library defaults at eps 1e-6 (:data:`DEFAULTS`), the hand-tuned rows ``tuned``
+    (``{name: QPSettings}``, default :func:`tuned_d`; each costs a compilation per member) and the
+    warm-started OSQP loop at eps 1e-5 (the ratio column), against ``qp_data.family_batch``'s
+    references (Clarabel refined by an active-set KKT solve).
+    """
+    tuned = tuned_d() if tuned is None else tuned
+    rows, summary = [], []
+    variants = {DEFAULTS_ROW: DEFAULTS} | tuned
+    for spec in qp_data.FAMILY_D if members is None else members:
+        t0 = time.perf_counter()
+        progress(f"d: {spec.name}: {n_qp} QPs and their reference solves ...")
+        batch = qp_data.family_batch(spec, n_qp)
+        progress(f"d: {spec.name}: {time.perf_counter() - t0:.0f} s; {len(variants)} jaxctl rows ...")
+        data = (batch.P, batch.q, batch.A, batch.l, batch.u)
+        member = _jaxctl_rows("d", {k: (v, "f8") for k, v in variants.items()}, data, batch.x_ref, repeats)
+        problems = [(batch.P, batch.q[i], batch.A, batch.l[i], batch.u[i]) for i in range(n_qp)]
+        member.append(_osqp_row("d", OSQP_RATIO_ROW, problems, batch.x_ref, repeats, **OSQP_RATIO_KW))
+        member = [r | {"member": spec.name} for r in _add_ratio(member)]
+        rows += member
+        summary.append(_summary(spec, batch, member, tuned))
+        progress(f"d: {spec.name}: done, {time.perf_counter() - t0:.0f} s")
+    return FamilyResult(rows, summary)
+
+
+#: Columns of the set (d) summary table: (header, key of :func:`_summary`'s dict).
+SUMMARY_COLUMNS = (
+    ("member", "member"), ("n_x", "n_x"), ("n_u", "n_u"), ("N", "N"), ("n", "n"), ("m", "m"),
+    ("kind", "kind"), ("boxes", "boxes"), ("act in", "active_input_rows"),
+    ("act st", "problems_active_state"), ("defaults us/QP", "defaults_us_per_qp"),
+    ("ratio", "defaults_ratio"), ("max dev", "defaults_max_dev"), ("success", "defaults_success"),
+    ("best hand-tuned", "best_hand_tuned"), ("best ratio", "best_ratio"),
+    ("gap", "gap_defaults_best"),
+)  # fmt: skip
+
+
+def _label(r) -> str:
+    """A row's solver column: set (d) rows carry their member's name in front."""
+    return f"{r['member']}: {r['solver']}" if "member" in r else r["solver"]
+
+
+def print_rows(rows) -> None:
+    """The rows as a text table (one line per row)."""
+    w = max(44, *(len(_label(r)) for r in rows))
     hdr = (
         f"{'set':3s} {'solver':{w}s} {'us/QP':>10s} {'iter':>8s} {'max it':>7s} {'success':>8s} "
         f"{'max dev':>9s} {'ratio':>6s}"
@@ -329,9 +463,50 @@ def main(argv=None) -> int:
     print(hdr)
     print("-" * len(hdr))
     for r in rows:
-        print(f"{r['workload']:3s} {r['solver']:{w}s} {r['us_per_qp']:10.1f} {r['mean_iter']:8.1f} "
+        print(f"{r['workload']:3s} {_label(r):{w}s} {r['us_per_qp']:10.1f} {r['mean_iter']:8.1f} "
               f"{r.get('max_iter', ''):>7} {r['success']:8.3f} {r['max_dev']:9.1e} "
               f"{r.get('ratio', float('nan')):6.1f}")  # fmt: skip
+
+
+def print_summary(summary) -> None:
+    """Set (d)'s per-member summaries as a text table (:data:`SUMMARY_COLUMNS`)."""
+    headers, keys = zip(*SUMMARY_COLUMNS)
+    table = [["-" if s[k] is None else s[k] for k in keys] for s in summary]
+    print(format_table(headers, table, "set (d): the defaults against the best hand-tuned row, per member"))
+
+
+def main(argv=None) -> int:
+    ap = benchmark_parser(__doc__, cores=True, keep_memory=True)
+    ap.add_argument("--sets", default="abcd", help="workloads to run, e.g. 'a' or 'abcd'")
+    ap.add_argument("--baselines", default=",".join(DEFAULT_BASELINES),
+                    help="set (a) comparison rows: comma list of osqp, clarabel, qpax, jaxopt, or "
+                    "'all' (default leaves out jaxopt, ~14 min on 2 cores)")  # fmt: skip
+    ap.add_argument("--members", default="",
+                    help="set (d) members: comma list of qp_data.FAMILY_D names (default: all of "
+                    f"{', '.join(spec.name for spec in qp_data.FAMILY_D)})")  # fmt: skip
+    args = ap.parse_args(argv)
+    baselines = parse_baselines(args.baselines)
+    members = select_members(args.members)
+    rows, family = [], None
+    if "a" in args.sets:
+        rows += bench_a(args.repeats, baselines)
+    if "b" in args.sets and qp_data.MPC_DIR.is_dir():
+        rows += bench_b(args.repeats)
+    if "c" in args.sets and qp_data.MM_DIR.is_dir():
+        rows += bench_c(args.repeats)
+    if "d" in args.sets:
+        family = bench_d(args.repeats, members=members)
+        rows += family.rows
+    if args.json:
+        extra = {} if family is None else {"family_d": family.summary}
+        print(dumps({"rows": rows, "device": str(jax.devices()[0]), "cores": describe(CORES),
+                     "keep_memory": KEEP_MEMORY} | extra))  # fmt: skip
+        return 0
+    print(f"jaxctl QP benchmark, {describe(CORES, KEEP_MEMORY)}")
+    print_rows(rows)
+    if family is not None:
+        print()
+        print_summary(family.summary)
     return 0
 
 
