@@ -17,7 +17,7 @@ Workloads:
       |u_k - u_{k-1}| <= 0.3 (u_{-1} drawn per problem) and state boxes |x_k| <= 1 on some; every
       QP feasible (infeasible draws are drawn again). Rows per member: the library defaults at
       eps 1e-6 (``QPSettings(eps_abs=1e-6, eps_rel=1e-6)``, nothing else set: the row follows the
-      defaults as they change), six hand-set variants (``tuned_d``: early polish, rho, rho_estimate,
+      defaults as they change), five hand-set variants (``tuned_d``: early polish, rho, rho_estimate,
       float32 iterations, one polish refinement, a late first check) and the OSQP loop at eps 1e-5;
       then a summary per member: the defaults against the fastest hand-tuned row that solved
       every problem within 1e-6 of the reference ("gap" = defaults' time / its time).
@@ -43,7 +43,7 @@ and the baselines) to one CPU core (see ``_common``). ``--keep-memory`` makes gl
 freed memory for the whole run (``jaxctl.keep_freed_memory``; the baselines run in the same
 process): XLA's per-call buffers then stop page-faulting (~10,000 faults per call of set (a)).
 ``--members`` picks set (d)'s members by name (comma list; default all); ``--json`` adds their
-summaries under ``"family_d"``. Set (d) compiles seven solver variants per member (the bulk of its
+summaries under ``"family_d"``. Set (d) compiles six solver variants per member (the bulk of its
 run time) and solves 1,024 references per member once per process.
 """
 
@@ -359,7 +359,6 @@ def tuned_d() -> dict:
         "jaxctl eps 1e-6 early polish rho 0.01": ep._replace(rho=0.01),
         "jaxctl eps 1e-6 early polish rho 0.001": ep._replace(rho=0.001),
         "jaxctl eps 1e-6 early polish rho_estimate": ep._replace(rho_estimate=True),
-        "jaxctl eps 1e-6 early polish rho_estimate f32 its refine 1": fast,
         "jaxctl eps 1e-6 early polish rho_estimate f32 its refine 1 first check 60": fast._replace(
             first_check=60
         ),
@@ -388,6 +387,9 @@ class FamilyResult(NamedTuple):
 def _summary(spec, batch, rows, tuned) -> dict:
     """One member's summary: sizes, kind, boxes, activity, the defaults row and the best hand-tuned row.
 
+    Activity (``qp_data.family_activity``): the fraction of active input rows, and of problems with an
+    active state row (``None`` without state boxes).
+
     The best hand-tuned row is the fastest of the rows named in ``tuned`` that solved every problem
     within :data:`BEST_TOL` of the reference (``None`` where none did); ``gap`` is the defaults'
     time over its time.
@@ -400,7 +402,7 @@ def _summary(spec, batch, rows, tuned) -> dict:
     return dict(
         member=spec.name, n_x=spec.n_x, n_u=spec.n_u, N=spec.N, n=batch.A.shape[1], m=batch.A.shape[0],
         kind=spec.kind, boxes="+".join(spec.boxes), active_input_rows=act["input_rows"],
-        problems_active_state=act.get("state_problems", float("nan")),
+        problems_active_state=act.get("state_problems"),
         defaults_us_per_qp=d["us_per_qp"], defaults_ratio=d["ratio"], defaults_max_dev=d["max_dev"],
         defaults_success=d["success"], best_hand_tuned=best and best["solver"],
         best_us_per_qp=best["us_per_qp"] if best else float("nan"),

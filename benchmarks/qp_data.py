@@ -280,7 +280,7 @@ FAMILY_DU_MAX = 0.3  # rate box |u_k - u_{k-1}| <= 0.3 (2 u_max / du_max not an 
 # swing from one input bound to the other would land exactly on it, a degenerate active set), u_{-1}
 # the problem's previous input
 FAMILY_X_MAX = 1.0  # state box |x_k| <= 1, k = 1..N, every state
-FAMILY_B_SCALE = 0.2  # entries of B_d are N(0, 0.2^2)
+FAMILY_B_SCALE = 0.2  # entries of B_d are N(0, 0.2^2 / n_u)
 MAX_DRAWS = 100  # draws of (x0, u_prev) per problem before the generator gives up
 
 
@@ -409,8 +409,8 @@ def _spectrum(kind: str, n_x: int, n_u: int, rng) -> np.ndarray:
 
 def family_plant(spec: MPCFamily, seed: int = 0) -> FamilyPlant:
     """The member's plant: ``Ad = V T V'`` (``T`` from :func:`_spectrum`, ``V`` random orthogonal),
-    ``Bd`` with N(0, 0.2^2) entries redrawn until ``(Ad, Bd)`` is controllable, ``Q = diag(10^U(-1, 1))``,
-    ``R = diag(10^U(-2, 0))``, ``Pf`` from ``scipy.linalg.solve_discrete_are``."""
+    ``Bd`` with N(0, 0.2^2 / n_u) entries (redrawn until ``(Ad, Bd)`` is controllable),
+    ``Q = diag(10^U(-1, 1))``, ``R = diag(10^U(-2, 0))``, ``Pf`` from ``scipy.linalg.solve_discrete_are``."""
     import scipy.linalg
 
     _check_spec(spec)

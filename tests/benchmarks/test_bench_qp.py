@@ -159,3 +159,14 @@ def test_unknown_members_are_refused():
     with pytest.raises(SystemExit, match="unknown members"):
         bench.select_members("stable-2x1-N30,no-such-member")
     assert bench.select_members("") == qp_data.FAMILY_D
+
+
+def test_set_a_has_the_defaults_row(monkeypatch):
+    """Set (a) at a tiny size with only its defaults row compiled (the rest of bench_a runs as is)."""
+    jaxctl_rows = bench._jaxctl_rows
+    monkeypatch.setattr(bench, "_jaxctl_rows", lambda workload, variants, *args: jaxctl_rows(
+        workload, {bench.DEFAULTS_ROW: variants[bench.DEFAULTS_ROW]}, *args))  # fmt: skip
+    rows = {r["solver"]: r for r in bench.bench_a(1, baselines=("osqp",), n_qp=N_QP)}
+    assert rows[bench.DEFAULTS_ROW]["success"] == 1.0
+    assert rows[bench.OSQP_RATIO_ROW]["ratio"] == 1.0
+    assert all(math.isfinite(r["ratio"]) for r in rows.values())
