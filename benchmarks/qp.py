@@ -17,8 +17,8 @@ Workloads:
       |u_k - u_{k-1}| <= 0.3 (u_{-1} drawn per problem) and state boxes |x_k| <= 1 on some; every
       QP feasible (infeasible draws are drawn again). Rows per member: the library defaults at
       eps 1e-6 (``QPSettings(eps_abs=1e-6, eps_rel=1e-6)``, nothing else set: the row follows the
-      defaults as they change), five hand-set variants (``tuned_d``: early polish, rho, rho_estimate,
-      float32 iterations, one polish refinement, a late first check) and the OSQP loop at eps 1e-5;
+      defaults as they change), five hand-set variants (``tuned_d``: two fixed rho, one polish
+      refinement, no float32 iterations, OSQP's preset with early polish) and the OSQP loop at eps 1e-5;
       then a summary per member: the defaults against the fastest hand-tuned row that solved
       every problem within 1e-6 of the reference ("gap" = defaults' time / its time).
 
@@ -248,22 +248,16 @@ def bench_a(repeats, baselines=DEFAULT_BASELINES, n_qp=1024):
     problems = [(P, q[i], A, l[i], u[i]) for i in range(n_qp)]
     x_ref = np.stack([qp_data.reference_solve(*p)[0] for p in problems])
     tight = QPSettings(eps_abs=1e-7, eps_rel=1e-7)
-    early = tight._replace(early_polish=True)
+    early = QPSettings.osqp(eps_abs=1e-7, eps_rel=1e-7, early_polish=True)  # the hand-set rows' base
     fast = early._replace(rho=0.003, float32_iterations=200)  # float32 ADMM, float64 tests
     variants = {
         DEFAULTS_ROW: (DEFAULTS, "f8"),
-        "jaxctl f64 eps 1e-7 early polish": (early, "f8"),
-        "jaxctl f64 eps 1e-7 early polish rho 0.003": (early._replace(rho=0.003), "f8"),
-        "jaxctl f64 eps 1e-7 early polish rho_estimate": (early._replace(rho_estimate=True), "f8"),
-        "jaxctl f64 eps 1e-7 early polish rho 0.003 f32 its": (fast, "f8"),
-        "jaxctl f64 eps 1e-7 early polish rho 0.003 f32 its refine 1": (
-            fast._replace(polish_refine_iter=1, polish_delta=1e-8), "f8"),
-        "jaxctl f64 eps 1e-7 early polish rho 0.003 f32 its first check 60": (
-            fast._replace(first_check=60), "f8"),
-        "jaxctl f64 eps 1e-7 early polish rho 0.003 f32 its refine 1 first check 60": (
+        "jaxctl f64 eps 1e-7 defaults": (tight, "f8"),
+        "jaxctl f64 eps 1e-7 OSQP preset early polish": (early, "f8"),
+        "jaxctl f64 eps 1e-7 OSQP preset early polish rho 0.003": (early._replace(rho=0.003), "f8"),
+        "jaxctl f64 eps 1e-7 OSQP preset early polish rho 0.003 f32 its": (fast, "f8"),
+        "jaxctl f64 eps 1e-7 OSQP preset early polish rho 0.003 f32 its refine 1 first check 60": (
             fast._replace(polish_refine_iter=1, polish_delta=1e-8, first_check=60), "f8"),
-        "jaxctl f64 eps 1e-7 early polish rho_estimate f32 its": (
-            early._replace(rho_estimate=True, float32_iterations=200), "f8"),
         "jaxctl f64 eps 1e-6 cholesky": (DEFAULTS._replace(kkt_solver="cholesky"), "f8"),
         "jaxctl f32 eps 1e-4": (QPSettings(eps_abs=1e-4, eps_rel=1e-4), "f4"),
     }  # fmt: skip
@@ -352,15 +346,13 @@ def bench_c(repeats):
 def tuned_d() -> dict:
     """The hand-tuned rows of set (d): hand-set options on top of :data:`DEFAULTS`, the same for every
     member (the options tuned on set (a), at a few values; nothing is searched per member)."""
-    ep = DEFAULTS._replace(early_polish=True)
-    fast = ep._replace(rho_estimate=True, float32_iterations=200, polish_refine_iter=1, polish_delta=1e-8)
     return {
-        "jaxctl eps 1e-6 early polish": ep,
-        "jaxctl eps 1e-6 early polish rho 0.01": ep._replace(rho=0.01),
-        "jaxctl eps 1e-6 early polish rho 0.001": ep._replace(rho=0.001),
-        "jaxctl eps 1e-6 early polish rho_estimate": ep._replace(rho_estimate=True),
-        "jaxctl eps 1e-6 early polish rho_estimate f32 its refine 1 first check 60": fast._replace(
-            first_check=60
+        "jaxctl eps 1e-6 rho 0.01": DEFAULTS._replace(rho=0.01),
+        "jaxctl eps 1e-6 rho 0.001": DEFAULTS._replace(rho=0.001),
+        "jaxctl eps 1e-6 refine 1 delta 1e-8": DEFAULTS._replace(polish_refine_iter=1, polish_delta=1e-8),
+        "jaxctl eps 1e-6 no float32 iterations": DEFAULTS._replace(float32_iterations=0),
+        "jaxctl eps 1e-6 OSQP preset early polish": QPSettings.osqp(
+            eps_abs=1e-6, eps_rel=1e-6, early_polish=True
         ),
     }
 

@@ -59,6 +59,11 @@ COMPACT_MIN = 64
 COMPACT_FACTOR = 4
 #: Float32 iterations a shared batch runs when ``float32_iterations`` is left to the solver, and
 #: the largest condition number of the scaled KKT matrix for which it runs them.
+#: With early polish, a member stops on its ADMM iterate alone only once that meets tolerances this
+#: many times tighter: an iterate is only as accurate as its residuals over the curvature of ``P``
+#: (2e-4 from the solution at eps 1e-6 on MPC families), a polished point is exact. At ``max_iter``
+#: an iterate that meets the tolerances themselves is still a SUCCESS.
+ADMM_ALONE_TOL = 1e-2
 AUTO_FLOAT32_ITERATIONS = 200
 AUTO_FLOAT32_MAX_COND = 1e4
 
@@ -353,8 +358,12 @@ def _check(cfg: _Config, prob: _Problem, d: _Data, st: _State, b: _Block, low: b
         & jnp.all(jnp.isfinite(z), axis=-1)
         & jnp.isfinite(res.prim) & jnp.isfinite(res.dual)
     )  # fmt: skip
-    solved = chk.converged(res, s.eps_abs, s.eps_rel, s.check_dualgap)
+    solved_eps = chk.converged(res, s.eps_abs, s.eps_rel, s.check_dualgap)
     solved10 = chk.converged(res, 10.0 * s.eps_abs, 10.0 * s.eps_rel, s.check_dualgap)
+    if cfg.early:  # see ADMM_ALONE_TOL
+        solved = chk.converged(res, ADMM_ALONE_TOL * s.eps_abs, ADMM_ALONE_TOL * s.eps_rel, s.check_dualgap)
+    else:
+        solved = solved_eps
     tols, inf = (s.eps_prim_inf, 10.0 * s.eps_prim_inf), (d.inf_l, d.inf_u)
     pinf, pinf10 = chk.primal_infeasible(As, d.l, d.u, y, b.dy, sc, tols, *inf, cfg.eps_it)
     tols = (s.eps_dual_inf, 10.0 * s.eps_dual_inf)
@@ -369,11 +378,12 @@ def _check(cfg: _Config, prob: _Problem, d: _Data, st: _State, b: _Block, low: b
                   jnp.where(dinf, int(QPStatus.DUAL_INFEASIBLE), RUNNING)),
     )  # fmt: skip
     last = jnp.where(
-        solved10,
-        int(QPStatus.SOLVED_INACCURATE),
-        jnp.where(pinf10, int(QPStatus.PRIMAL_INFEASIBLE_INACCURATE),
-                  jnp.where(dinf10, int(QPStatus.DUAL_INFEASIBLE_INACCURATE),
-                            int(QPStatus.MAX_ITER))),
+        solved_eps,
+        int(QPStatus.SUCCESS),
+        jnp.where(solved10, int(QPStatus.SOLVED_INACCURATE),
+                  jnp.where(pinf10, int(QPStatus.PRIMAL_INFEASIBLE_INACCURATE),
+                            jnp.where(dinf10, int(QPStatus.DUAL_INFEASIBLE_INACCURATE),
+                                      int(QPStatus.MAX_ITER)))),
     )  # fmt: skip
     new = jnp.where((new == RUNNING) & (k >= cfg.max_iter), last, new)
     new = jnp.where(finite, new, int(QPStatus.NUMERICAL_ERROR)).astype(jnp.int32)

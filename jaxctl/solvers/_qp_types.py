@@ -119,10 +119,12 @@ class QPSettings:
         scaling: Ruiz equilibration passes (0 disables scaling).
         polish: polish the solved members once more after ADMM (OSQP's ``polish``).
         early_polish: at every check, also try an active-set KKT solve on the running members and
-            stop those whose polished point passes the termination test; the polished point is
-            preferred whenever it passes, so a SUCCESS is then exact up to rounding. ``None``: on
-            wherever there are constraint rows. Turn it off for problems with many more active rows
-            than variables (it then never succeeds and only costs).
+            stop those whose polished point passes the termination test (it is preferred whenever
+            it passes: exact up to rounding). A member stops on its ADMM iterate alone only once
+            that meets tolerances 100x tighter (an ADMM iterate is only as accurate as its
+            residuals over the curvature of ``P``), or at ``max_iter``. ``None``: on wherever there
+            are constraint rows. Turn it off for problems with many more active rows than
+            variables, where it cannot succeed and only costs.
         polish_delta: regularisation of the polishing KKT system.
         polish_refine_iter: iterative refinement steps of polishing.
         kkt_solver: ``"cholesky"`` (triangular solves), ``"inverse"`` (an explicit inverse of the

@@ -78,8 +78,8 @@ def test_early_polish_single_problem(seed):
     x_ref, _, _, refined = reference_solve(*prob)
     assert status == "Solved"
     s = QPSettings(eps_abs=1e-9, eps_rel=1e-9, max_iter=20000)
-    plain = solve_qp(prob, s)
-    early = solve_qp(prob, s._replace(early_polish=True))
+    plain = solve_qp(prob, s._replace(early_polish=False))
+    early = solve_qp(prob, s)  # early polish is the default
     assert int(early.status) == QPStatus.SUCCESS
     assert int(early.iterations) <= int(plain.iterations)
     np.testing.assert_allclose(early.x, x_ref if refined else plain.x, atol=1e-6)

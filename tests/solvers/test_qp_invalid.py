@@ -134,11 +134,14 @@ def test_a_bad_shared_matrix_invalidates_the_whole_batch(batch):
 
 def test_warm_start_from_an_invalid_member_is_ignored(batch):
     # the NaN solution of an invalid member, used as the next warm start, starts that member cold
-    probs, solve, good = batch
-    i = 5
-    bad = _set_member(probs, i, MEMBER_CASES[5][1](_member(probs, i)))
-    first = solve(bad)
-    warm = jax.jit(jax.vmap(lambda p, w: solve_qp(p, S, init=w),
-                            in_axes=(QPProblem(None, 0, None, 0, 0), 0)))(probs, first)  # fmt: skip
+    probs, _, good = batch
+    k, i = 8, 5
+    few = QPProblem(probs.P, probs.q[:k], probs.A, probs.l[:k], probs.u[:k])
+    solve = jax.vmap(lambda p, w=None: solve_qp(p, S, init=w), in_axes=(QPProblem(None, 0, None, 0, 0), 0))
+    first = jax.vmap(lambda p: solve_qp(p, S), in_axes=(QPProblem(None, 0, None, 0, 0),))(
+        _set_member(few, i, MEMBER_CASES[5][1](_member(few, i)))
+    )
+    assert int(first.status[i]) == INVALID
+    warm = solve(few, first)
     assert np.all(np.asarray(warm.status) == QPStatus.SUCCESS)
-    np.testing.assert_allclose(warm.x, good.x, atol=1e-7)
+    np.testing.assert_allclose(warm.x, good.x[:k], atol=1e-7)

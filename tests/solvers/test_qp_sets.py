@@ -70,7 +70,8 @@ def test_float32_rounding_does_not_steer_rho():
     if not path.is_file():
         pytest.skip(f"{path} absent")
     prob = QPProblem(*load_mpc(path))
-    s = QPSettings(eps_abs=1e-9, eps_rel=0.0, max_iter=20000)
+    # OSQP's rule (rho 0.1, no early polish): the case that showed the problem
+    s = QPSettings.osqp(eps_abs=1e-9, eps_rel=0.0, max_iter=20000)
     plain = solve_qp(prob, s)
     mixed = solve_qp(prob, s._replace(float32_iterations=200))
     assert int(plain.status) == int(mixed.status) == QPStatus.SUCCESS
