@@ -51,7 +51,7 @@ def validate_settings(s: QPSettings) -> None:
         if not (isinstance(v, (int, np.integer)) and not isinstance(v, bool) and v >= 0):
             extra = " or None" if may_be_auto else ""
             raise ValueError(f"settings.{name} must be an integer >= 0{extra}, got {v!r}")
-    if s.early_polish not in (None, True, False):
+    if not (s.early_polish is None or isinstance(s.early_polish, bool)):
         raise ValueError(f"settings.early_polish must be None, True or False, got {s.early_polish!r}")
     if s.first_check is not None and s.first_check > s.max_iter:
         raise ValueError(f"settings.first_check must be <= max_iter, got {s.first_check} > {s.max_iter}")

@@ -237,11 +237,32 @@ def test_bad_inputs_raise(change, match):
     "bad",
     [dict(alpha=2.0), dict(rho=0.0), dict(max_iter=0), dict(adaptive_rho_interval=30),
      dict(kkt_solver="lu"), dict(scaling=-1), dict(float32_iterations=-1), dict(first_check=-1),
-     dict(first_check=2.5), dict(first_check=5000)],
+     dict(first_check=2.5), dict(first_check=5000), dict(early_polish=1), dict(rho=float("nan"))],
 )  # fmt: skip
 def test_bad_settings_raise(bad):
     with pytest.raises(ValueError, match="settings"):
         solve_qp(random_qp(0), QPSettings(**bad))
+
+
+def test_call_forms_and_jit_with_settings():
+    # QPProblem or OSQP-style arrays; settings as a (static) jit argument; OSQP's preset
+    prob = QPProblem(*map(jnp.asarray, random_qp(4)))
+    s = QPSettings(eps_abs=1e-8, eps_rel=1e-8)
+    ref = solve_qp(prob, s)
+    assert int(ref.status) == QPStatus.SUCCESS
+    for sol in (solve_qp(*prob, settings=s), solve_qp(prob, settings=s), jax.jit(solve_qp)(prob, s),
+                jax.jit(solve_qp, static_argnames="settings")(*prob, settings=s)):  # fmt: skip
+        np.testing.assert_allclose(sol.x, ref.x, atol=1e-12)
+    osqp = QPSettings.osqp(eps_abs=1e-8, eps_rel=1e-8)
+    assert (osqp.rho, osqp.early_polish, osqp.first_check, osqp.float32_iterations) == (0.1, False, 0, 0)
+    np.testing.assert_allclose(solve_qp(prob, osqp).x, ref.x, atol=1e-6)
+    assert s.replace(rho=0.5) == s._replace(rho=0.5) and hash(s) == hash(
+        QPSettings(eps_abs=1e-8, eps_rel=1e-8)
+    )
+    with pytest.raises(ValueError, match="positional"):
+        solve_qp(prob.P, prob.q)
+    with pytest.raises(ValueError, match="twice"):
+        solve_qp(prob, s, settings=s)
 
 
 def test_bad_init_raises():
