@@ -57,13 +57,13 @@ RHO_TOL = 1e-4
 #: Batches of at least this size shrink to their running members (see module docstring).
 COMPACT_MIN = 64
 COMPACT_FACTOR = 4
-#: Float32 iterations a shared batch runs when ``float32_iterations`` is left to the solver, and
-#: the largest condition number of the scaled KKT matrix for which it runs them.
 #: With early polish, a member stops on its ADMM iterate alone only once that meets tolerances this
 #: many times tighter: an iterate is only as accurate as its residuals over the curvature of ``P``
 #: (2e-4 from the solution at eps 1e-6 on MPC families), a polished point is exact. At ``max_iter``
 #: an iterate that meets the tolerances themselves is still a SUCCESS.
 ADMM_ALONE_TOL = 1e-2
+#: Float32 iterations a shared batch runs when ``float32_iterations`` is left to the solver, and
+#: the largest condition number of the scaled KKT matrix for which it runs them.
 AUTO_FLOAT32_ITERATIONS = 200
 AUTO_FLOAT32_MAX_COND = 1e4
 
