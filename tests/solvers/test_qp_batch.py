@@ -47,6 +47,7 @@ def test_reference_refinement_beats_clarabel():
     assert np.abs(np.asarray(sol.x) - x_ref[i]).max() <= np.abs(x_cl - x_ref[i]).max()
 
 
+@pytest.mark.slow  # option mechanics, kept out of make test for time (make test-slow)
 def test_inverse_equals_cholesky_on_shared_batch():
     (P, A, q, l, u), _ = _tank()
     k = 8  # below COMPACT_MIN: one phase, the same iterations up to rounding
@@ -85,6 +86,7 @@ def test_early_polish_single_problem(seed):
     np.testing.assert_allclose(early.x, x_ref if refined else plain.x, atol=1e-6)
 
 
+@pytest.mark.slow  # option mechanics, kept out of make test for time (make test-slow)
 def test_float32_iterations_keep_float64_accuracy():
     # float32 ADMM iterations find the active set; the float64 tests and polish decide the rest
     (P, A, q, l, u), x_ref = _tank()

@@ -55,6 +55,7 @@ def test_rho_estimate_yields_to_warm_start():
     assert int(warm.iterations) == int(plain.iterations)
 
 
+@pytest.mark.slow  # option mechanics, kept out of make test for time (make test-slow)
 def test_rho_estimate_cuts_four_tank_iterations_and_vmap_equals_loop():
     P, A, q, l, u = four_tank_mpc(8, seed=4)
     s = QPSettings(eps_abs=1e-7, eps_rel=1e-7, early_polish=True, rho=0.1)

@@ -17,7 +17,7 @@ from jaxctl.solvers import QPProblem, QPSettings, QPStatus, solve_qp
 
 # float32_iterations: the float64 continuation must reach 1e-9 and no transient step after the
 # switch may certify infeasibility (LIPMWALK16 did, before the noise floor followed float32)
-@pytest.mark.parametrize("f32_its", [None, 200])
+@pytest.mark.parametrize("f32_its", [None, pytest.param(200, marks=pytest.mark.slow)])
 def test_mpc_set_matches_clarabel(f32_its):
     if not MPC_DIR.is_dir():
         pytest.skip(f"{MPC_DIR} absent")
