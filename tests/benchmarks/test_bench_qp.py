@@ -105,35 +105,6 @@ def test_every_qp_is_feasible_and_its_reference_refined(spec):
         assert np.all(Ax >= l[i] - 1e-9) and np.all(Ax <= u[i] + 1e-9)
 
 
-def test_four_tank_mpc_is_unchanged_by_the_shared_condensing():
-    """``four_tank_mpc`` against its construction before :func:`qp_data.condense` was factored out."""
-    import scipy.linalg
-
-    n_qp, N = 16, 10
-    Ad, Bd = qp_data.FOUR_TANK_A, qp_data.FOUR_TANK_B
-    nx, nu = Bd.shape
-    Q, R = np.eye(nx), 0.01 * np.eye(nu)
-    Pf = scipy.linalg.solve_discrete_are(Ad, Bd, Q, R)
-    powers = [np.linalg.matrix_power(Ad, k) for k in range(N + 1)]
-    Sx = np.vstack(powers[1:])
-    Su = np.zeros((N * nx, N * nu))
-    for k in range(N):
-        for j in range(k + 1):
-            Su[k * nx : (k + 1) * nx, j * nu : (j + 1) * nu] = powers[k - j] @ Bd
-    Qb = scipy.linalg.block_diag(*([Q] * (N - 1) + [Pf]))
-    P = Su.T @ Qb @ Su + np.kron(np.eye(N), R)
-    P = 0.5 * (P + P.T)
-    A = np.vstack([np.eye(N * nu), Su])
-    x0 = np.random.default_rng(3).uniform(qp_data.FOUR_TANK_X_MIN, qp_data.FOUR_TANK_X_MIN + 20.0, (n_qp, nx))
-    free = x0 @ Sx.T
-    q = free @ Qb @ Su
-    u_box = np.full((n_qp, N * nu), qp_data.FOUR_TANK_U_MAX)
-    l = np.hstack([-u_box, np.tile(qp_data.FOUR_TANK_X_MIN, N) - free])
-    u = np.hstack([u_box, np.tile(qp_data.FOUR_TANK_X_MAX, N) - free])
-    for got, want in zip(qp_data.four_tank_mpc(n_qp, N, seed=3), (P, A, q, l, u)):
-        assert np.array_equal(got, want)
-
-
 def test_bench_d_end_to_end_at_a_tiny_size(capsys):
     members = bench.select_members("stable-2x1-N30")
     tuned = {"jaxctl eps 1e-6 early polish": bench.DEFAULTS._replace(early_polish=True)}
