@@ -11,6 +11,7 @@ from . import metrics as metrics
 from . import plants as plants
 from . import pose as pose
 from . import signals as signals
+from . import tuning as tuning
 from ._controller import Controller as Controller
 from ._integrate import rk4_step as rk4_step
 from ._internal.malloc import keep_freed_memory as keep_freed_memory
@@ -134,4 +135,5 @@ __all__ = [
     "sweep",
     "tf",
     "tf2ss",
+    "tuning",
 ]

@@ -45,7 +45,7 @@ def test_out_must_be_a_folder(command, tmp_path, capsys):
 def test_reproduce_list_and_unknown(capsys):
     assert cli.main(["reproduce", "--list"]) == 0
     listing = capsys.readouterr().out
-    assert all(name in listing for name in ("mrmrac", "pose"))
+    assert all(name in listing for name in ("mrmrac", "pose", "pso-lqr"))
     err = _argument_error(["reproduce", "no-such-study"], capsys)
     assert "unknown study 'no-such-study'" in err and "--list" in err
 

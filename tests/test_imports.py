@@ -2,8 +2,8 @@
 
 Read from the source (``ast``), so imports inside functions count too. Layers, bottom to top (README's
 package map): ``internal`` -> ``core`` (types and numerics at the root, ``lti``, ``solvers``, ``signals``,
-``metrics``, ``sweep``) -> ``domain`` (``plants``, ``controllers``, ``filters``, ``pose``) -> ``simulate`` ->
-``studies`` -> ``cli``. A module may import from its own layer or below.
+``metrics``, ``sweep``, ``tuning``) -> ``domain`` (``plants``, ``controllers``, ``filters``, ``pose``) ->
+``simulate`` -> ``studies`` -> ``cli``. A module may import from its own layer or below.
 """
 
 from __future__ import annotations
@@ -22,6 +22,7 @@ LAYER_OF_TOP = {
     "signals": "core",
     "metrics": "core",
     "_sweep": "core",
+    "tuning": "core",
     "_plant": "core",
     "_controller": "core",
     "_integrate": "core",

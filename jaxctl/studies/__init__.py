@@ -14,6 +14,10 @@ STUDIES: dict[str, tuple[str, str]] = {
         "MR-MRAC vs MRAC/R-MRAC on the plasma spray process (seed 000 ch. 1, Figs. 4-6)",
         "jaxctl.studies.mrmrac:run",
     ),
+    "pso-lqr": (
+        "LQR weights of the inverted pendulum tuned by PSO, gradient and both (seed 001 Sec. 2.1, Fig. 8)",
+        "jaxctl.studies.pso_lqr:run",
+    ),
     "pose": (
         "Stereo 3D walking pose: low-rank filters + puppet models (seed 000 ch. 3, Fig. 17)",
         "jaxctl.studies.pose:run",

@@ -1,0 +1,56 @@
+"""Gradient tuning through whole closed loops: PID gains and MPC weights, against scipy.optimize."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import scipy.optimize
+from helpers import central_difference
+
+import jaxctl
+from jaxctl.controllers import linear_mpc, pid
+from jaxctl.tuning import gradient_tune
+
+DT = 0.05
+PLANT = jaxctl.state_space([[0.0, 1.0], [0.0, -0.5]], [[0.0], [1.0]], C=[[1.0, 0.0]])  # motor position
+STEPS = jnp.array([0.5, 1.0, 2.0])  # reference steps: the scenarios
+
+
+def pid_cost(log_gains, r):
+    kp, ki, kd = jnp.exp(log_gains)
+    ctrl = pid(kp, ki, kd, DT, tf=0.05, u_min=-3.0, u_max=3.0)
+    traj = jaxctl.simulate(PLANT, ctrl, jnp.zeros(2), jnp.full((160, 1), r), dt=DT, steps=160)
+    e = traj.r[:, 0] - traj.y[:, 0]
+    return DT * jnp.sum(e**2 + 1e-3 * traj.u[:, 0] ** 2) / r**2
+
+
+def test_pid_gains_reach_scipy_optimum_and_gradient_is_right():
+    theta0 = jnp.log(jnp.array([1.0, 0.1, 0.1]))
+    mean_cost = jax.jit(lambda t: jnp.mean(jax.vmap(lambda r: pid_cost(t, r))(STEPS)))
+    fd = central_difference(mean_cost, np.asarray(theta0), eps=1e-6)
+    np.testing.assert_allclose(jax.grad(mean_cost)(theta0), fd, rtol=1e-5)
+    res = gradient_tune(pid_cost, theta0, STEPS, steps=150, learning_rate=0.1)
+    ref = scipy.optimize.minimize(lambda t: float(mean_cost(t)), np.asarray(theta0), method="Nelder-Mead",
+                                  options={"xatol": 1e-6, "fatol": 1e-10, "maxiter": 4000})  # fmt: skip
+    assert float(res.best_f) < 0.5 * float(mean_cost(theta0))
+    assert float(res.best_f) <= ref.fun * (1 + 1e-2)  # within 1 % of the derivative-free optimum
+    assert float(mean_cost(res.best_x)) == float(res.best_f)
+
+
+def test_mpc_input_weight_by_gradient_through_the_qp():
+    Ad = jnp.array([[1.0, DT], [0.0, 1.0 - 0.5 * DT]])
+    Bd = jnp.array([[0.0], [DT]])
+    x0s = jnp.array([[1.0, 0.0], [-0.5, 0.5], [2.0, -1.0]])
+
+    def cost(log_r, x0):  # tracking error plus a fixed force cost; the MPC's own R is tuned
+        ctrl = linear_mpc(Ad, Bd, jnp.diag(jnp.array([1.0, 0.1])), jnp.exp(log_r) * jnp.eye(1), 8,
+                          u_min=-2.0, u_max=2.0)  # fmt: skip
+        plant = jaxctl.state_space(Ad, Bd, dt=DT)
+        traj = jaxctl.simulate(plant, ctrl, x0, dt=DT, steps=30)
+        return DT * jnp.sum(traj.x[:, 0] ** 2 + 0.05 * traj.u[:, 0] ** 2)
+
+    mean_cost = jax.jit(lambda t: jnp.mean(jax.vmap(lambda x0: cost(t, x0))(x0s)))
+    res = gradient_tune(cost, jnp.array(2.0), x0s, steps=40, learning_rate=0.3)
+    grid = np.linspace(-6.0, 4.0, 41)
+    costs = [float(mean_cost(jnp.asarray(t))) for t in grid]
+    assert float(res.best_f) < costs[np.argmin(np.abs(grid - 2.0))]  # better than where it started
+    assert float(res.best_f) <= min(costs) * (1 + 1e-3)  # as good as the best of a fine grid
