@@ -17,9 +17,13 @@ demo: $(VENV)/.installed
 # Two pytest workers (one per core; a test file stays on one worker, so its compiled functions are
 # shared). The notebooks run at small sizes under JAXCTL_QUICK (their committed outputs are the full
 # runs). Docstring examples run in their own process, in JAX's default float32 (as a user runs them).
+# Most of the suite's time is XLA compilation of small programs: LLVM's lowest optimisation level
+# compiles them ~40 % faster (same IEEE arithmetic, slower machine code; benchmarks keep the default).
+TEST_ENV := JAXCTL_QUICK=1 XLA_FLAGS="--xla_backend_optimization_level=0 $(XLA_FLAGS)"
+
 test: $(VENV)/.installed
-	JAXCTL_QUICK=1 $(BIN)/python -m pytest -q -n 2 --dist loadfile --durations=25 --nbmake tests notebooks
-	$(BIN)/python -m pytest -q -p no:cacheprovider --doctest-modules jaxctl
+	$(TEST_ENV) $(BIN)/python -m pytest -q -n 2 --dist loadfile --durations=25 --nbmake tests notebooks
+	$(TEST_ENV) $(BIN)/python -m pytest -q -p no:cacheprovider --doctest-modules jaxctl
 
 test-slow: $(VENV)/.installed
 	JAXCTL_SLOW=1 $(BIN)/python -m pytest -q -m slow tests
