@@ -20,6 +20,12 @@ this study chooses them (each is an argument of :func:`run` or a constant below)
 Gradient tuning (:func:`jaxctl.tuning.gradient_tune`, from Bryson's weights) and the hybrid
 (:func:`jaxctl.tuning.hybrid`) minimise the same cost; ``seeds`` independent swarms run as one
 ``vmap`` over keys.
+
+MPC weights (:func:`mpc_closed_loop_cost`, :func:`tune_mpc_weights`): the same gradient tuner on the
+diagonal ``Q`` and ``R`` of :func:`jaxctl.controllers.linear_mpc` for the four-tank process (seed
+002's plant, linearised at 3 V and sampled at 1 s), through every QP of the closed loops. The
+performance index weights the two lower tanks (``h1``, ``h3``) and grows with time, so the
+controller's starting weights ``Q = I``, ``R = 0.01 I`` are not its optimum.
 """
 
 from __future__ import annotations
@@ -34,14 +40,24 @@ import numpy as np
 
 from .. import tuning
 from .._internal.report import format_table
+from .._plant import state_space
 from .._simulate import simulate
-from ..controllers import state_feedback
-from ..lti import linearize, lqr
-from ..plants import CartPole
+from ..controllers import linear_mpc, state_feedback
+from ..lti import c2d, linearize, lqr
+from ..plants import CartPole, FourTank
 from ._plotting import pyplot
 from ._result import Claim, StudyResult
 
-__all__ = ["bryson_theta", "closed_loop", "closed_loop_cost", "gains", "run", "settle_generation"]
+__all__ = [
+    "bryson_theta",
+    "closed_loop",
+    "closed_loop_cost",
+    "gains",
+    "mpc_closed_loop_cost",
+    "run",
+    "settle_generation",
+    "tune_mpc_weights",
+]
 
 #: Force limit of the cart (N): the saturation of the closed loop and Bryson's ``F_max``.
 FORCE_LIMIT = 10.0
@@ -58,6 +74,16 @@ BRYSON_MAX = (0.5, 1.0, 0.2, 1.0)
 #: The review's range of generations after which the cost settles (its Fig. 8).
 TEXT_SETTLE = (30, 40)
 METHODS = ("bryson", "pso", "gradient", "hybrid")
+#: Four-tank MPC part: pump voltages of the operating point (V), input box about it (V), samples
+#: per closed loop (1 s each), initial level deviations (cm) drawn uniformly within this, scenarios.
+TANK_U_EQ = (3.0, 3.0)
+TANK_DU_MAX = 3.0
+TANK_SAMPLES = 40
+TANK_DX0 = 5.0
+TANK_SCENARIOS = 4
+#: Performance weights of the four-tank index on the levels ``h1..h4`` and on the inputs.
+TANK_Q_PERF = (1.0, 0.01, 1.0, 0.01)
+TANK_R_PERF = 0.01
 
 
 def _plant_and_model():
@@ -108,6 +134,59 @@ def closed_loop_cost(horizon_s: float = 5.0, dt: float = 0.02, angles: tuple[flo
     return cost
 
 
+def _tank_model():
+    plant = FourTank()
+    x_eq, u_eq = plant.equilibrium(jnp.asarray(TANK_U_EQ))
+    d = c2d(linearize(plant, x_eq, u_eq), 1.0)
+    return d.A, d.B
+
+
+@functools.lru_cache(maxsize=8)
+def mpc_closed_loop_cost(horizon: int = 10, samples: int = TANK_SAMPLES, scenarios: int = TANK_SCENARIOS):
+    """Four-tank cost ``(theta (6,), dx0 (4,)) -> ()`` of :func:`linear_mpc` with ``Q, R = diag(exp theta)``.
+
+    ``theta = (ln diag Q, ln diag R)``; the closed loop (linearised plant in deviation coordinates, input
+    box ``+-TANK_DU_MAX`` V about the operating point, ``horizon`` steps of prediction) starts from the
+    level deviation ``dx0`` (cm) and runs ``samples`` samples; the index is
+    ``sum_k (1 + k / samples) dx_k' Q_p dx_k + R_p ||du_k||^2``. Returns ``(cost, dx0s)`` with the
+    ``scenarios`` initial deviations (uniform within ``+-TANK_DX0``, seed 0).
+    """
+    Ad, Bd = _tank_model()
+    plant = state_space(Ad, Bd, dt=1.0)
+    q = jnp.asarray(TANK_Q_PERF)
+    weight = 1.0 + jnp.arange(samples) / samples
+
+    def cost(theta, dx0):
+        w = jnp.exp(theta)
+        ctrl = linear_mpc(Ad, Bd, jnp.diag(w[:4]), jnp.diag(w[4:]), horizon,
+                          u_min=-TANK_DU_MAX, u_max=TANK_DU_MAX)  # fmt: skip
+        tr = simulate(plant, ctrl, dx0, dt=1.0, steps=samples)
+        return jnp.sum(weight * (jnp.sum(q * tr.x**2, axis=1) + TANK_R_PERF * jnp.sum(tr.u**2, axis=1)))
+
+    dx0s = jnp.asarray(np.random.default_rng(0).uniform(-TANK_DX0, TANK_DX0, size=(scenarios, 4)))
+    return cost, dx0s
+
+
+def tune_mpc_weights(steps: int = 30, horizon: int = 10, learning_rate: float = 0.2) -> dict[str, Any]:
+    """Gradient tuning of the four-tank MPC weights from ``Q = I``, ``R = 0.01 I``, through the QP.
+
+    Returns ``{"cost_start", "cost_tuned", "steps", "Q_diag", "R_diag", "history"}`` (mean index over
+    the scenarios of :func:`mpc_closed_loop_cost`).
+    """
+    cost, dx0s = mpc_closed_loop_cost(horizon)
+    theta0 = jnp.log(jnp.array([1.0, 1.0, 1.0, 1.0, 0.01, 0.01]))
+    res = tuning.gradient_tune(cost, theta0, dx0s, steps=steps, learning_rate=learning_rate)
+    w = np.exp(np.asarray(res.best_x)).tolist()
+    return {
+        "cost_start": float(res.trace[0]),
+        "cost_tuned": float(res.best_f),
+        "steps": steps,
+        "Q_diag": w[:4],
+        "R_diag": w[4:],
+        "history": np.asarray(res.history).tolist(),
+    }
+
+
 def bryson_theta() -> jax.Array:
     """Bryson's rule as ``theta`` ``(5,)``: ``log10(1 / BRYSON_MAX^2)`` and ``log10(1 / FORCE_LIMIT^2)``."""
     m = jnp.asarray(BRYSON_MAX + (FORCE_LIMIT,))
@@ -134,6 +213,7 @@ def run(
     hybrid_starts: int = 4,
     hybrid_steps: int = 50,
     horizon_s: float = 5.0,
+    mpc_steps: int = 30,
     out: str | Path | None = "jaxctl-out",
     progress: bool = True,
 ) -> StudyResult:
@@ -141,8 +221,9 @@ def run(
 
     Figures (``--json``): ``settle_generation`` (median over the ``seeds`` swarms; each in
     ``settle_generations``), ``best_cost`` and ``weights`` per method (``bryson``, ``pso`` (the best
-    swarm), ``gradient``, ``hybrid``), ``evaluations`` per tuner, ``pso_costs`` (each swarm's best)
-    and ``history`` (the first swarm's global best per generation).
+    swarm), ``gradient``, ``hybrid``), ``evaluations`` per tuner, ``pso_costs`` (each swarm's best),
+    ``history`` (the first swarm's global best per generation) and ``mpc_weights``
+    (:func:`tune_mpc_weights` with ``mpc_steps`` steps).
     """
     cost = closed_loop_cost(horizon_s)
     lo, hi = jnp.asarray(LOG_LOWER), jnp.asarray(LOG_UPPER)
@@ -167,6 +248,8 @@ def run(
         "gradient": grad.best_x,
         "hybrid": hyb.best_x,
     }
+    say(f"[pso-lqr] four-tank MPC weights, {mpc_steps} gradient steps through the QP", flush=True)
+    mpc = tune_mpc_weights(mpc_steps)
     cost_at = jax.jit(cost)
     best_cost = {m: float(cost_at(theta[m])) for m in METHODS}
     evaluations = {
@@ -187,6 +270,7 @@ def run(
         "history": np.asarray(swarms.history[0]).tolist(),
         "particles": particles,
         "generations": generations,
+        "mpc_weights": mpc,
     }
     claims = (
         Claim(
@@ -212,6 +296,12 @@ def run(
         f"Study H: LQR weights of the cart-pole (cost over {len(INITIAL_ANGLES)} initial angles, "
         f"{horizon_s:g} s); PSO settles at generation {settle} (text: {TEXT_SETTLE[0]}-{TEXT_SETTLE[1]})",
     )
+    table += "\n\n" + format_table(
+        ["four-tank MPC", "mean index", "Q_h1", "Q_h2", "Q_h3", "Q_h4", "R_v1", "R_v2"],
+        [["start", mpc["cost_start"], 1.0, 1.0, 1.0, 1.0, 0.01, 0.01],
+         [f"{mpc_steps} gradient steps", mpc["cost_tuned"], *mpc["Q_diag"], *mpc["R_diag"]]],
+        "MPC weights tuned by gradient through the QP (four tanks, diagonal Q and R)",
+    )  # fmt: skip
     plots = ()
     if out is not None:
         out = Path(out)

@@ -13,7 +13,7 @@ from helpers import central_difference
 from jaxctl.studies import StudyResult, pso_lqr
 
 QUICK = dict(particles=8, generations=6, seeds=2, gradient_steps=8, hybrid_generations=3, hybrid_starts=2,
-             hybrid_steps=4, horizon_s=1.5)  # fmt: skip
+             hybrid_steps=4, horizon_s=1.5, mpc_steps=3)  # fmt: skip
 
 
 @pytest.fixture(scope="module")
@@ -63,3 +63,15 @@ def test_gains_match_scipy_and_the_cost_gradient_matches_finite_differences():
     g = jax.jit(jax.grad(cost))(jnp.asarray(theta))
     fd = central_difference(jax.jit(cost), theta, eps=1e-5)
     np.testing.assert_allclose(g, fd, rtol=1e-4, atol=1e-6 * np.abs(fd).max())
+
+
+def test_mpc_weights_part(result):
+    mpc = result.figures["mpc_weights"]
+    assert mpc["steps"] == 3 and len(mpc["history"]) == 3
+    assert mpc["cost_tuned"] < mpc["cost_start"]  # three steps from Q = I, R = 0.01 I already help
+    cost, dx0s = pso_lqr.mpc_closed_loop_cost()
+    mean = jax.jit(lambda t: jnp.mean(jax.vmap(lambda x0: cost(t, x0))(dx0s)))
+    theta = jnp.log(jnp.asarray(mpc["Q_diag"] + mpc["R_diag"]))
+    assert float(mean(theta)) == pytest.approx(mpc["cost_tuned"], rel=1e-9)
+    start = jnp.log(jnp.array([1.0, 1.0, 1.0, 1.0, 0.01, 0.01]))
+    assert float(mean(start)) == pytest.approx(mpc["cost_start"], rel=1e-9)
