@@ -54,3 +54,23 @@ def test_mpc_input_weight_by_gradient_through_the_qp():
     costs = [float(mean_cost(jnp.asarray(t))) for t in grid]
     assert float(res.best_f) < costs[np.argmin(np.abs(grid - 2.0))]  # better than where it started
     assert float(res.best_f) <= min(costs) * (1 + 1e-3)  # as good as the best of a fine grid
+
+
+def test_dlqr_weights_recover_the_performance_weights():
+    # LQR is optimal for its own quadratic cost: tuning Q (R fixed) on the index with weights Q_p, R_p
+    # (a long horizon, no saturation) must recover Q_p. Every gradient goes through the DARE.
+    Ad = jnp.array([[1.0, 0.1], [0.0, 0.95]])
+    Bd = jnp.array([[0.005], [0.1]])
+    q_p, r_p = jnp.array([2.0, 0.5]), 1.0
+    plant = jaxctl.state_space(Ad, Bd, dt=0.1)
+    x0s = jnp.array([[1.0, 0.0], [0.0, 1.0], [1.0, -1.0]])
+
+    def cost(log_q, x0):
+        K = jaxctl.dlqr(Ad, Bd, jnp.diag(jnp.exp(log_q)), r_p * jnp.eye(1), check=False).K
+        traj = jaxctl.simulate(plant, jaxctl.state_feedback(K), x0, dt=0.1, steps=400)
+        return jnp.sum(traj.x**2 * q_p) + r_p * jnp.sum(traj.u**2)
+
+    res = gradient_tune(cost, jnp.zeros(2), x0s, steps=300, learning_rate=0.05)
+    np.testing.assert_allclose(np.exp(np.asarray(res.best_x)), q_p, rtol=2e-2)
+    mean_cost = jax.jit(lambda t: jnp.mean(jax.vmap(lambda x0: cost(t, x0))(x0s)))
+    assert float(res.best_f) <= float(mean_cost(jnp.log(q_p))) * (1 + 1e-6)
