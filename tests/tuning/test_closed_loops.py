@@ -3,6 +3,7 @@
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 import scipy.optimize
 from helpers import central_difference
 
@@ -74,3 +75,28 @@ def test_dlqr_weights_recover_the_performance_weights():
     np.testing.assert_allclose(np.exp(np.asarray(res.best_x)), q_p, rtol=2e-2)
     mean_cost = jax.jit(lambda t: jnp.mean(jax.vmap(lambda x0: cost(t, x0))(x0s)))
     assert float(res.best_f) <= float(mean_cost(jnp.log(q_p))) * (1 + 1e-6)
+
+
+def test_mrac_tuning_equals_the_studys_own_adam_loop():
+    # the MR-MRAC study (case A) tunes (ln gamma, ln sigma, ln lambda) with its own adam loop; the
+    # same optimizer, box and scenarios through gradient_tune give the same costs step by step
+    import optax
+
+    from jaxctl.studies.mrmrac import sweep as S
+    from jaxctl.studies.mrmrac import tuning as T
+
+    horizon, t_dist, steps = 12.0, 6.0, 3
+    ref = T.tune(scenarios=1, steps=steps, horizon_ms=horizon, t_dist_ms=t_dist, progress=False)
+    f = S.closed_loop_metrics(horizon, t_dist, 0)
+    lo = jnp.log(jnp.array([b[0] for b in T.TUNE_BOX]))
+    hi = jnp.log(jnp.array([b[1] for b in T.TUNE_BOX]))
+    res = gradient_tune(
+        lambda theta, i: f({"theta": theta, "scenario": i})["cost"],
+        jnp.asarray(S.log_theta(5.0, 1e6, 1e-2)),
+        jnp.arange(1),
+        steps=steps + 1,
+        optimizer=optax.chain(optax.clip_by_global_norm(1.0), optax.adam(0.3)),
+        project=lambda t: jnp.clip(t, lo, hi),
+    )
+    np.testing.assert_allclose(res.trace, [h["cost"] for h in ref["history"]], rtol=1e-10)
+    assert float(res.best_f) == pytest.approx(ref["best"]["cost"], rel=1e-10)
