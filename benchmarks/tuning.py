@@ -23,6 +23,13 @@ cart-pole simulated from 6 initial angles over ``--horizon`` s, ``theta`` in the
   from ``np.random.seed(seed index)``. Differences that remain: pyswarms reflects a particle until
   it is inside the box and keeps its velocity; jaxctl reflects once (then clips) and reverses the
   velocity component; the random streams differ. Without pyswarms its rows are skipped (a note).
+- A NumPy baseline of the closed loop, written without JAX (:func:`numpy_closed_loop_cost`: SciPy's
+  ``solve_continuous_are`` on a hand-derived linearisation, a NumPy RK4 loop over time with the 6
+  initial states as one ``(6, 4)`` array; the same sampling, substeps, saturation and cost as the
+  study's, to rounding: ``tests/benchmarks/test_bench_tuning.py`` checks it against the JAX cost).
+  Its rows: pyswarms calling it particle by particle (slow: on the first ``--numpy-seeds`` seeds
+  only, 2 by default), and one evaluation alone (:func:`time_numpy_evaluations`: the mean over the
+  first seed's initial swarm), printed next to each PSO row's s/run / evaluations per run.
 
 Part 2, time to a target on the closed-loop cost, one budget of cost evaluations (PSO's,
 ``particles * (generations + 1)``; a gradient step counts as one) and the first seed's key: PSO (the
@@ -35,8 +42,8 @@ each phase's measured wall time over its entries (:func:`seconds_to_target`; the
 is timed on its own with the same key).
 
     python benchmarks/tuning.py [--seeds 10] [--particles 40] [--generations 100] [--horizon 5.0]
-        [--problems closed-loop rastrigin rosenbrock target] [--target-rel 0.01] [--repeats 1]
-        [--cores {1,all}] [--json]
+        [--problems closed-loop rastrigin rosenbrock target] [--numpy-seeds 2] [--target-rel 0.01]
+        [--repeats 1] [--cores {1,all}] [--json]
 
 Measured figures: ``benchmarks/README.md``, "Tuning (``tuning.py``)".
 """
@@ -65,7 +72,16 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 from _common import benchmark_parser, describe, format_table, print_result, progress  # noqa: E402
 
-from jaxctl.studies.pso_lqr import LOG_LOWER, LOG_UPPER, bryson_theta, closed_loop_cost  # noqa: E402
+from jaxctl.studies.pso_lqr import (  # noqa: E402
+    FORCE_LIMIT,
+    INITIAL_ANGLES,
+    LOG_LOWER,
+    LOG_UPPER,
+    Q_PERF,
+    R_PERF,
+    bryson_theta,
+    closed_loop_cost,
+)
 from jaxctl.tuning import gradient_tune, hybrid, pso  # noqa: E402
 
 PROBLEMS = ("closed-loop", "rastrigin", "rosenbrock", "target")
@@ -98,12 +114,15 @@ class Problem:
     lower: np.ndarray
     upper: np.ndarray
     numpy_cost: Any = None  # (particles, d) -> (particles,); None: the JAX cost per particle
+    numpy_particle_cost: Any = None  # (d,) -> (), NumPy, one point (the closed loop's baseline)
 
 
 def problem(name: str, horizon_s: float = 5.0) -> Problem:
     """The benchmark's problem ``name`` (``"closed-loop"``, ``"rastrigin"``, ``"rosenbrock"``)."""
     if name == "closed-loop":
-        return Problem(name, closed_loop_cost(horizon_s), np.asarray(LOG_LOWER), np.asarray(LOG_UPPER))
+        lo, hi = np.asarray(LOG_LOWER), np.asarray(LOG_UPPER)
+        numpy_one = functools.partial(numpy_closed_loop_cost, horizon_s=horizon_s)
+        return Problem(name, closed_loop_cost(horizon_s), lo, hi, numpy_particle_cost=numpy_one)
     if name == "rastrigin":
         lo, hi = np.full(DIM, -5.12), np.full(DIM, 5.12)
         return Problem(name, rastrigin, lo, hi, functools.partial(rastrigin, xp=np))
@@ -111,6 +130,102 @@ def problem(name: str, horizon_s: float = 5.0) -> Problem:
         lo, hi = np.full(DIM, -5.0), np.full(DIM, 10.0)
         return Problem(name, rosenbrock, lo, hi, functools.partial(rosenbrock, xp=np))
     raise ValueError(f"unknown problem {name!r}")
+
+
+# --- the closed-loop cost in NumPy (the baseline, written without JAX) ---------------------------
+
+#: The cart-pole's parameters, ``jaxctl.plants.CartPole``'s defaults: cart and pole mass (kg), half
+#: the pole length (m), gravity (m/s^2).
+CART_M, POLE_M, HALF_LENGTH, GRAVITY = 1.0, 0.1, 0.5, 9.8
+
+
+def cartpole_linearisation() -> tuple[np.ndarray, np.ndarray]:
+    """``A (4, 4)``, ``B (4, 1)`` of the cart-pole at the upright equilibrium, by hand.
+
+    With ``T = M + m`` and ``lam = l (4/3 - m / T)``, at ``theta = theta_dot = F = 0``:
+    ``theta_acc = (g theta - F / T) / lam`` and ``p_acc = F / T - m l theta_acc / T``.
+    """
+    total = CART_M + POLE_M
+    lam = HALF_LENGTH * (4.0 / 3.0 - POLE_M / total)
+    A = np.zeros((4, 4))
+    A[0, 1] = A[2, 3] = 1.0
+    A[3, 2] = GRAVITY / lam
+    A[1, 2] = -POLE_M * HALF_LENGTH * GRAVITY / (total * lam)
+    B = np.zeros((4, 1))
+    B[3, 0] = -1.0 / (total * lam)
+    B[1, 0] = 1.0 / total + POLE_M * HALF_LENGTH / (total**2 * lam)
+    return A, B
+
+
+def numpy_lqr_gain(theta) -> np.ndarray:
+    """LQR gain ``K (4,)`` (``u = -K x``) for ``theta = log10(diag Q, R)``: SciPy's CARE solution."""
+    from scipy.linalg import solve_continuous_are
+
+    w = 10.0 ** np.asarray(theta, float)
+    A, B = cartpole_linearisation()
+    R = np.diag(w[4:])
+    P = solve_continuous_are(A, B, np.diag(w[:4]), R)
+    return np.linalg.solve(R, B.T @ P)[0]
+
+
+def numpy_cartpole_dynamics(x: np.ndarray, force: np.ndarray) -> np.ndarray:
+    """``dx/dt (n, 4)`` of the nonlinear cart-pole for states ``x (n, 4)`` and forces ``(n,)``."""
+    total = CART_M + POLE_M
+    ml = POLE_M * HALF_LENGTH
+    th, th_dot = x[:, 2], x[:, 3]
+    s, c = np.sin(th), np.cos(th)
+    tmp = (force + ml * th_dot**2 * s) / total
+    th_acc = (GRAVITY * s - c * tmp) / (HALF_LENGTH * (4.0 / 3.0 - POLE_M * c**2 / total))
+    p_acc = tmp - ml * th_acc * c / total
+    return np.stack([x[:, 1], p_acc, th_dot, th_acc], axis=1)
+
+
+def numpy_closed_loop_cost(
+    theta, horizon_s: float = 5.0, dt: float = 0.02, substeps: int = 2, angles=INITIAL_ANGLES
+) -> float:
+    """Study H's closed-loop cost at ``theta (5,)`` in NumPy and SciPy (no JAX), one point.
+
+    The gain of :func:`numpy_lqr_gain`; the loop from each initial angle (cart at rest at 0; all
+    ``len(angles)`` states advanced together, ``(n, 4)``): at ``t_k = k dt``, ``k < horizon_s / dt``,
+    ``u_k = clip(-K x_k, +-FORCE_LIMIT)``, held while ``substeps`` classic RK4 steps take ``x_k`` to
+    ``x_{k+1}``; the cost is the mean over the initial states of
+    ``dt sum_k ((1 + t_k) x_k' diag(Q_PERF) x_k + R_PERF u_k^2)``. A loop that leaves the floats
+    gives ``inf`` or ``nan``, a failed Riccati solve ``nan``.
+    """
+    try:
+        K = numpy_lqr_gain(theta)
+    except (np.linalg.LinAlgError, ValueError):
+        return float("nan")
+    steps = int(round(horizon_s / dt))
+    h = dt / substeps
+    q = np.asarray(Q_PERF)
+    x = np.zeros((len(angles), 4))
+    x[:, 2] = angles
+    total = np.zeros(len(angles))
+    f = numpy_cartpole_dynamics
+    with np.errstate(over="ignore", invalid="ignore"):
+        for k in range(steps):
+            u = np.minimum(np.maximum(-(x @ K), -FORCE_LIMIT), FORCE_LIMIT)
+            total += (1.0 + k * dt) * np.sum(q * x**2, axis=1) + R_PERF * u**2
+            for _ in range(substeps):
+                k1 = f(x, u)
+                k2 = f(x + h / 2 * k1, u)
+                k3 = f(x + h / 2 * k2, u)
+                k4 = f(x + h * k3, u)
+                x = x + h * ((k1 + 2 * k2 + 2 * k3 + k4) / 6)
+        return float(np.mean(dt * total))
+
+
+def time_numpy_evaluations(prob: Problem, key, particles: int) -> dict[str, Any]:
+    """Wall time of ``prob.numpy_particle_cost`` at each point of jaxctl's initial swarm for ``key``.
+
+    Returns ``{"evaluations", "s_per_evaluation"}`` (the total over the points / their number).
+    """
+    points = initial_positions(key, prob.lower, prob.upper, particles)
+    start = time.perf_counter()
+    for x in points:
+        prob.numpy_particle_cost(x)
+    return {"evaluations": len(points), "s_per_evaluation": (time.perf_counter() - start) / len(points)}
 
 
 def seed_keys(seeds: int) -> jax.Array:
@@ -209,13 +324,17 @@ def load_pyswarms():
     return pyswarms
 
 
-def swarm_objective(prob: Problem, particles: int, batched: bool = False):
+def swarm_objective(prob: Problem, particles: int, batched: bool = False, numpy_per_particle: bool = False):
     """pyswarms' objective ``(particles, d) -> (particles,)`` and its compile time (s).
 
     NumPy problems: their NumPy cost, the whole swarm at once (compile 0). The closed loop:
     ``jax.jit(cost)`` called particle by particle, or ``jax.jit(jax.vmap(cost))`` once per call
-    (``batched``); compiled here, before any timing.
+    (``batched``), compiled here, before any timing; or (``numpy_per_particle``) the NumPy closed
+    loop :func:`numpy_closed_loop_cost` particle by particle (compile 0).
     """
+    if numpy_per_particle:
+        one = prob.numpy_particle_cost
+        return (lambda X: _finite([one(x) for x in np.asarray(X)])), 0.0
     if prob.numpy_cost is not None:
         return (lambda X: _finite(prob.numpy_cost(X))), 0.0
     x0 = np.asarray((prob.lower + prob.upper) / 2.0)
@@ -227,8 +346,12 @@ def swarm_objective(prob: Problem, particles: int, batched: bool = False):
     return (lambda X: _finite([float(f(x)) for x in np.asarray(X)])), time.perf_counter() - start
 
 
-def run_pyswarms(prob: Problem, keys, particles: int, generations: int, batched: bool = False, quiet=True):
+def run_pyswarms(
+    prob: Problem, keys, particles: int, generations: int, batched=False, quiet=True, numpy_per_particle=False
+):
     """pyswarms' ``GlobalBestPSO`` on ``prob``, one run per key (see the module doc for the settings).
+
+    The objective: :func:`swarm_objective` with ``batched`` and ``numpy_per_particle``.
 
     Returns a dict like :func:`run_jaxctl`'s: ``best_f``, ``best_x``, ``history`` (pyswarms'
     ``cost_history``, one entry per evaluation of the swarm), ``evaluations``, ``s_per_run`` (median
@@ -236,14 +359,13 @@ def run_pyswarms(prob: Problem, keys, particles: int, generations: int, batched:
     """
     from pyswarms.single import GlobalBestPSO
 
-    objective, compile_s = swarm_objective(prob, particles, batched)
+    objective, compile_s = swarm_objective(prob, particles, batched, numpy_per_particle)
+    note = ", vmapped cost" if batched else ", NumPy cost per particle" if numpy_per_particle else ""
     width = prob.upper - prob.lower
     clamp = (-MAX_VELOCITY * width, MAX_VELOCITY * width)
     times, best_f, best_x, history = [], [], [], []
     for i, key in enumerate(keys):
-        progress(
-            f"{prob.name}: pyswarms seed {i + 1}/{len(keys)}" + (", vmapped cost" if batched else ""), quiet
-        )
+        progress(f"{prob.name}: pyswarms seed {i + 1}/{len(keys)}{note}", quiet)
         np.random.seed(i)
         opt = GlobalBestPSO(
             n_particles=particles,
@@ -401,6 +523,8 @@ HEADERS = ["problem", "tool", "cost evaluated as", "evals/run", "s/run", "compil
 PYSWARMS_TOOL = f"pyswarms {PYSWARMS_VERSION} GlobalBestPSO"
 REPEATS_HELP = "rounds of the jaxctl runs (each seed once per round; median)"
 PROBLEMS_HELP = "'target': time to a target cost on the closed loop (PSO, gradient, hybrid)"
+NUMPY_SEEDS_HELP = "seeds (the first ones) of pyswarms with the NumPy closed loop per particle (0: none)"
+PER_EVALUATION_HEADERS = ["closed loop evaluated by", "evals timed", "s / evaluation", "NumPy s / row s"]
 TARGET_HEADERS = ["tuner", "evaluations", "best cost", "evals to target", "s to target", "run s", "compile s"]
 
 
@@ -425,26 +549,44 @@ def _parser():
     parser.add_argument("--generations", type=int, default=100)
     parser.add_argument("--horizon", type=float, default=5.0, help="study H's closed-loop horizon (s)")
     parser.add_argument("--problems", nargs="+", choices=PROBLEMS, default=list(PROBLEMS), help=PROBLEMS_HELP)
+    parser.add_argument("--numpy-seeds", type=int, default=2, help=NUMPY_SEEDS_HELP)
     parser.add_argument("--target-rel", type=float, default=0.01, help="the target: this much above the best")
     parser.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     return parser
 
 
 def compare(prob: Problem, keys, args, have_pyswarms: bool):
-    """Part 1 on one problem: ``(figures, rows, jaxctl's run)``."""
+    """Part 1 on one problem: ``(figures, rows, jaxctl's run)``.
+
+    With a NumPy particle cost (the closed loop): also pyswarms with it on the first
+    ``args.numpy_seeds`` seeds, and ``figures["per_evaluation"]`` (:func:`per_evaluation`).
+    """
     jx = run_jaxctl(prob, keys, args.particles, args.generations, args.repeats, args.quiet)
     fig: dict[str, Any] = {"jaxctl": _summary(jx)}
-    rows, ref_s = [], None
+    rows, ref_s, runs = [], None, {}
     if have_pyswarms:
         ps = run_pyswarms(prob, keys, args.particles, args.generations, quiet=args.quiet)
         ref_s = ps["s_per_run"]
         fig["pyswarms"] = _summary(ps)
         how = "NumPy, whole swarm" if prob.numpy_cost is not None else "jit(cost), per particle"
         rows.append(_row(prob.name, PYSWARMS_TOOL, how, ps, ref_s))
+        runs[f"pyswarms, {how}"] = ps
         if prob.numpy_cost is None:
             psb = run_pyswarms(prob, keys, args.particles, args.generations, batched=True, quiet=args.quiet)
             fig["pyswarms_vmapped_cost"] = _summary(psb)
-            rows.append(_row(prob.name, PYSWARMS_TOOL, "jit(vmap(cost)), per generation", psb, ref_s))
+            how = "jit(vmap(cost)), per generation"
+            rows.append(_row(prob.name, PYSWARMS_TOOL, how, psb, ref_s))
+            runs[f"pyswarms, {how}"] = psb
+        n_np = min(args.numpy_seeds, len(keys)) if prob.numpy_particle_cost is not None else 0
+        if n_np > 0:
+            psn = run_pyswarms(
+                prob, keys[:n_np], args.particles, args.generations, quiet=args.quiet, numpy_per_particle=True
+            )
+            fig["pyswarms_numpy_cost"] = {**_summary(psn), "seeds": n_np}
+            how = f"NumPy closed loop, per particle ({n_np} seed{'s' if n_np != 1 else ''})"
+            rows.append(_row(prob.name, PYSWARMS_TOOL, how, psn, ref_s))
+            runs[f"pyswarms, {how}"] = psn
+            fig["speedup_numpy"] = psn["s_per_run"] / jx["s_per_run"]
         fig["speedup"] = ref_s / jx["s_per_run"]
         fig["speedup_vmap"] = ref_s / jx["s_per_run_vmap"]
         fig["jaxctl_median_best_le_pyswarms"] = bool(np.median(jx["best_f"]) <= np.median(ps["best_f"]))
@@ -453,7 +595,29 @@ def compare(prob: Problem, keys, args, have_pyswarms: bool):
     rows.append(
         _row(prob.name, "jaxctl pso", how, jx, ref_s, key="s_per_run_vmap", compile_key="compile_vmap_s")
     )
+    if prob.numpy_particle_cost is not None:
+        progress(f"{prob.name}: NumPy cost, one evaluation at each of {args.particles} points", args.quiet)
+        one = time_numpy_evaluations(prob, keys[0], args.particles)
+        fig["per_evaluation"] = per_evaluation(one, jx, runs, len(keys))
     return fig, rows, jx
+
+
+def per_evaluation(one: dict, jx: dict, pyswarms_runs: dict, seeds: int) -> list[dict[str, Any]]:
+    """Seconds per closed-loop evaluation: NumPy alone (``one``, :func:`time_numpy_evaluations`),
+    then each PSO row's s/run divided by its evaluations per run (jaxctl ``jx``, pyswarms' runs
+    by label). ``[{"row", "evaluations", "s_per_evaluation"}, ...]``, NumPy first.
+    """
+    out = [{"row": "NumPy closed loop, one evaluation", "evaluations": one["evaluations"],
+            "s_per_evaluation": one["s_per_evaluation"]}]  # fmt: skip
+    n = jx["evaluations"]
+    out.append({"row": "jaxctl pso, one jit per seed (s/run / evals)", "evaluations": n,
+                "s_per_evaluation": jx["s_per_run"] / n})  # fmt: skip
+    out.append({"row": f"jaxctl pso, vmap over {seeds} seeds (s/run / evals)", "evaluations": n,
+                "s_per_evaluation": jx["s_per_run_vmap"] / n})  # fmt: skip
+    for label, run in pyswarms_runs.items():
+        out.append({"row": f"{label} (s/run / evals)", "evaluations": run["evaluations"],
+                    "s_per_evaluation": run["s_per_run"] / run["evaluations"]})  # fmt: skip
+    return out
 
 
 def target_rows(tt: dict) -> list[list[Any]]:
@@ -488,7 +652,20 @@ def summary_lines(figures: dict) -> list[str]:
             met = max(fig["speedup"], fig["speedup_vmap"]) >= GOAL_SPEEDUP and jx <= ps
             line += f"; goal >= {GOAL_SPEEDUP:g}x at an equal or better median: {'met' if met else 'not met'}"
         lines.append(line)
+        if "speedup_numpy" in fig:
+            n_np = fig["pyswarms_numpy_cost"]["seeds"]
+            lines.append(
+                f"{name}: pyswarms with the NumPy closed loop per particle / jaxctl time "
+                f"{fig['speedup_numpy']:.1f}x (one jit per seed; pyswarms on {n_np} seeds, the first); "
+                f"its median best cost {fig['pyswarms_numpy_cost']['median_best_f']:.8g}"
+            )
     return lines
+
+
+def per_evaluation_rows(entries: list[dict]) -> list[list[Any]]:
+    """The per-evaluation table's rows from :func:`per_evaluation` (NumPy's one evaluation / the row's)."""
+    ref = entries[0]["s_per_evaluation"]
+    return [[e["row"], e["evaluations"], e["s_per_evaluation"], ref / e["s_per_evaluation"]] for e in entries]
 
 
 def main(argv=None) -> int:
@@ -522,6 +699,17 @@ def main(argv=None) -> int:
         f"{args.seeds} seeds, float64, {describe(CORES)}; closed loop: study H, {args.horizon:g} s"
     )
     print_result(args.json, figures, HEADERS, rows, title)
+    if "closed-loop" in figures and not args.json:
+        title = (
+            f"Closed loop ({args.horizon:g} s), seconds per cost evaluation: NumPy alone (mean over jaxctl's "
+            f"first initial swarm, {args.particles} points), and each PSO row's s/run / evaluations"
+        )
+        print()
+        print(
+            format_table(
+                PER_EVALUATION_HEADERS, per_evaluation_rows(figures["closed-loop"]["per_evaluation"]), title
+            )
+        )
     lines = [] if args.json else summary_lines(figures)
     if lines:
         print("\n" + "\n".join(lines))

@@ -2,24 +2,37 @@ import argparse
 import json
 import sys
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 from tuning import (
+    CART_M,
+    GRAVITY,
+    HALF_LENGTH,
+    POLE_M,
+    cartpole_linearisation,
     compare,
     evaluation_counts,
     evaluations_to_target,
     initial_positions,
     load_pyswarms,
     main,
+    numpy_closed_loop_cost,
+    numpy_lqr_gain,
+    per_evaluation,
+    per_evaluation_rows,
     problem,
     rosenbrock,
     run_pyswarms,
     seconds_to_target,
     seed_keys,
     summary_lines,
+    time_numpy_evaluations,
 )
 
+from jaxctl.plants import CartPole
+from jaxctl.studies import pso_lqr
 from jaxctl.tuning import pso
 
 PARTICLES, GENERATIONS, SEEDS = 6, 4, 2
@@ -139,3 +152,86 @@ def test_pyswarms_rows_skipped_when_missing(monkeypatch, capsys):
     assert set(figures["rosenbrock"]) == {"jaxctl"}
     assert figures["rosenbrock"]["jaxctl"]["evaluations"] == 30
     assert len(figures["rosenbrock"]["jaxctl"]["best_f"]) == 2
+
+
+# --- the NumPy closed loop: an independent oracle for study H's cost ----------------------------
+
+TUNED = np.log10([74.0, 11.6, 541.0, 21.6, 0.48])
+
+
+def _random_theta():
+    """A point drawn uniformly in the box (seed 0), where the loop is well conditioned.
+
+    Not every point is: where the LQR gain puts a closed-loop pole far beyond the sample rate (e.g.
+    ``(-1.12, 2.32, 0.71, -0.50, -1.89)``: a pole at -123 rad/s against dt = 0.02 s) the sampled loop
+    chatters between the force limits, and a change of theta by 1e-15 moves the cost by 1e-4, so no
+    two implementations can agree there to more than a few digits.
+    """
+    lo, hi = np.asarray(pso_lqr.LOG_LOWER), np.asarray(pso_lqr.LOG_UPPER)
+    return lo + (hi - lo) * np.random.default_rng(0).random(5)
+
+
+def _theta(name):
+    return {"bryson": np.asarray(pso_lqr.bryson_theta()), "tuned": TUNED, "random": _random_theta()}[name]
+
+
+def test_numpy_model_is_jaxctl_cartpole_and_its_linearisation():
+    plant = CartPole()
+    assert (CART_M, POLE_M, HALF_LENGTH, GRAVITY) == (plant.M, plant.m, plant.l, plant.g)
+    _, A_jx, B_jx = pso_lqr._plant_and_model()
+    A, B = cartpole_linearisation()
+    np.testing.assert_allclose(A, np.asarray(A_jx), rtol=1e-14, atol=1e-15)
+    np.testing.assert_allclose(B, np.asarray(B_jx), rtol=1e-14, atol=1e-15)
+    # the gains themselves: through the costs below (compiling jaxctl's gain alone takes longer)
+    for name in ("bryson", "tuned", "random"):
+        assert np.all(np.linalg.eigvals(A - B @ numpy_lqr_gain(_theta(name))[None]).real < 0)
+
+
+ORACLE_HORIZON_S = 5.0  # the study's horizon; one compiled JAX cost serves all the points
+
+
+@pytest.mark.parametrize("name", ["bryson", "tuned", "random"])
+def test_numpy_closed_loop_cost_equals_jaxctl(name):
+    """The NumPy loop (SciPy's CARE, NumPy RK4) gives the study's cost to rtol 1e-9 over 5 s.
+
+    Bryson's weights: the pole falls (from 0.5 rad it passes pi/2 at 1.84 s and spins, |theta| up
+    to 25 rad; the cost is 1.29e4, against 2.67 for the tuned point and 3.33 for the random one), and
+    the two agree through the fall.
+    """
+    theta = _theta(name)
+    want = float(jax.jit(pso_lqr.closed_loop_cost(ORACLE_HORIZON_S))(theta))
+    got = numpy_closed_loop_cost(theta, ORACLE_HORIZON_S)
+    assert np.isfinite(want) and got == pytest.approx(want, rel=1e-9)
+    assert (want > 1e3) == (name == "bryson")  # only Bryson's loop falls
+
+
+def test_pyswarms_with_the_numpy_closed_loop_per_particle():
+    _need_pyswarms()
+    prob = problem("closed-loop", horizon_s=0.2)
+    keys = seed_keys(1)
+    run = run_pyswarms(prob, keys, PARTICLES, GENERATIONS, numpy_per_particle=True)
+    assert run["evaluations"] == 30 and run["compile_s"] == 0.0
+    assert run["history"].shape == (1, GENERATIONS + 1)
+    assert run["best_f"][0] == pytest.approx(numpy_closed_loop_cost(run["best_x"][0], 0.2), rel=1e-12)
+    x0 = initial_positions(keys[0], prob.lower, prob.upper, PARTICLES)
+    first = min(numpy_closed_loop_cost(x, 0.2) for x in x0)
+    assert run["history"][0, 0] == pytest.approx(first, rel=1e-12)
+    np.testing.assert_array_equal(run["history"][:, -1], run["best_f"])
+
+
+def test_per_evaluation_rows():
+    prob = problem("closed-loop", horizon_s=0.1)
+    one = time_numpy_evaluations(prob, seed_keys(1)[0], 3)
+    assert one["evaluations"] == 3 and one["s_per_evaluation"] > 0
+    one = {"evaluations": 40, "s_per_evaluation": 0.1}
+    jx = {"evaluations": 4040, "s_per_run": 4.04, "s_per_run_vmap": 2.02}
+    runs = {"pyswarms, NumPy closed loop, per particle (2 seeds)": {"evaluations": 4040, "s_per_run": 404.0}}
+    rows = per_evaluation_rows(per_evaluation(one, jx, runs, 10))
+    assert [r[0] for r in rows] == [
+        "NumPy closed loop, one evaluation",
+        "jaxctl pso, one jit per seed (s/run / evals)",
+        "jaxctl pso, vmap over 10 seeds (s/run / evals)",
+        "pyswarms, NumPy closed loop, per particle (2 seeds) (s/run / evals)",
+    ]
+    np.testing.assert_allclose([r[2] for r in rows], [0.1, 1e-3, 5e-4, 0.1])
+    np.testing.assert_allclose([r[3] for r in rows], [1.0, 100.0, 200.0, 1.0])

@@ -39,7 +39,9 @@ def test_lm_implicit_gradient_matches_finite_differences():
     g = jax.grad(f)(jnp.asarray(y))
     for _ in range(3):
         d = rng.normal(size=T.size)
-        assert float(g @ d) == pytest.approx(directional_difference(f, y, d, 1e-4), rel=1e-6)
+        # a perturbed fit may stop STALLED, ~1e-9 from its optimum (no step lowers a cost that flat),
+        # depending on the rounding of the compiled code: the difference quotient is good to ~1e-9 / h
+        assert float(g @ d) == pytest.approx(directional_difference(f, y, d, 1e-4), rel=5e-5)
     # forward mode gives the same derivative
     d = jnp.asarray(rng.normal(size=T.size))
     _, tangent = jax.jvp(f, (jnp.asarray(y),), (d,))
