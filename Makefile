@@ -19,10 +19,8 @@ demo: $(VENV)/.installed
 # runs). Docstring examples run in their own process, in JAX's default float32 (as a user runs them).
 # Most of the suite's time is XLA compilation of small programs: LLVM's lowest optimisation level
 # compiles them ~40 % faster (same IEEE arithmetic, slower machine code; benchmarks keep the default).
-# XLA:CPU's multi-threaded Eigen pool can wedge while a vmapped result materialises (every thread
-# idle; seen once in the QP set test): single-threaded Eigen avoids it, and each worker has one core.
 # The notebooks come first, so that the longest files do not all start at the end.
-TEST_ENV := JAXCTL_QUICK=1 XLA_FLAGS="--xla_backend_optimization_level=0 --xla_cpu_multi_thread_eigen=false $(XLA_FLAGS)"
+TEST_ENV := JAXCTL_QUICK=1 XLA_FLAGS="--xla_backend_optimization_level=0 $(XLA_FLAGS)"
 
 test: $(VENV)/.installed
 	$(TEST_ENV) $(BIN)/python -m pytest -q -n 2 --dist loadfile --durations=25 --nbmake notebooks tests

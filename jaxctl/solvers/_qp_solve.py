@@ -175,10 +175,6 @@ def solve_qp(*args, settings: QPSettings | None = None, init: QPSolution | None 
         ValueError: invalid problem data or settings (checked before tracing; value checks only
             for concrete arrays).
 
-    Known problem (jax/jaxlib 0.10.2, CPU): batches split over several *CPU* devices and run at
-    the same time can hang (``benchmarks/README.md``); one CPU device used by one thread (the
-    default) is not affected.
-
     Example:
         >>> import jax.numpy as jnp
         >>> from jaxctl.solvers import QPSettings, solve_qp
