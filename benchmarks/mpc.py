@@ -13,6 +13,11 @@ one QP per scenario and sample, each warm-started from the same scenario's previ
   compiled program. The QPs of a batch share P and A, so ``solve_qp`` takes its shared-matrix path
   (one factorisation and a batch-shared rho; the ``shared_batch=False`` row turns it off).
 
+A second workload (the "rates + soft" rows) adds a move weight
+``R_delta = 0.1 I``, rate bounds ``|u_k - u_{k-1}| <= 0.5 V`` and soft state bounds (``soft=(100, 1)``,
+one slack per state for the horizon: 44 variables, 244 rows), on the same scenarios, both tools given the
+same condensed QP.
+
 Accuracy: the reference is the same closed loop with every move from ``qp_data.reference_solve``
 (Clarabel refined by an exact active-set KKT solve), on the first ``--reference`` scenarios; the
 table gives each tool's max |u - u_ref| over those closed loops. Times are per QP (per scenario and
@@ -77,34 +82,41 @@ def initial_states(n: int, seed: int = 0) -> np.ndarray:
     return np.random.default_rng(seed).uniform(X_MIN, X_MIN + 20.0, size=(n, 4))
 
 
+#: The second workload's extra constraints and weights (the "rates + soft" rows).
+CONSTRAINED = dict(R_delta=0.1 * np.eye(2), du_min=-0.5, du_max=0.5, soft=(100.0, 1.0))
+
+
 @functools.cache
-def numpy_qp_data():
-    """The condensed QP of :data:`MPC` as NumPy arrays ``(H, G, Sx, Su, Qb, lo, hi)``, built once."""
-    mpc = condensed_mpc(**MPC)
-    return tuple(np.asarray(m) for m in (mpc.H, mpc.G, mpc.Sx, mpc.Su, mpc.Qb, mpc.lo, mpc.hi))
+def numpy_qp_data(constrained: bool = False):
+    """The condensed QP as NumPy arrays ``(H, G, Sx, Su, Qb, lo, hi, q_delta, q_soft, shift_x,
+    shift_u)``, built once (see :class:`jaxctl.controllers.CondensedMPC`)."""
+    mpc = condensed_mpc(**MPC, **(CONSTRAINED if constrained else {}))
+    return tuple(np.asarray(m) for m in (mpc.H, mpc.G, mpc.Sx, mpc.Su, mpc.Qb, mpc.lo, mpc.hi,
+                                         mpc.q_delta, mpc.q_soft, mpc.shift_x, mpc.shift_u))  # fmt: skip
 
 
-def numpy_closed_loop(solve, x0: np.ndarray, steps: int) -> np.ndarray:
-    """Moves ``(steps, 2)`` of the closed loop from ``x0``; ``solve(q, l, u) -> U`` solves one QP."""
-    _, _, Sx, Su, Qb, lo, hi = numpy_qp_data()
-    n_in = 2 * MPC["N"]
-    x, moves = np.array(x0, float), []
+def numpy_closed_loop(solve, x0: np.ndarray, steps: int, constrained: bool = False) -> np.ndarray:
+    """Moves ``(steps, 2)`` of the closed loop from ``x0``; ``solve(q, l, u) -> z`` solves one QP."""
+    _, _, Sx, Su, Qb, lo, hi, q_delta, q_soft, shift_x, shift_u = numpy_qp_data(constrained)
+    x, u, moves = np.array(x0, float), np.zeros(2), []
     for _ in range(steps):
-        free = Sx @ x
-        shift = np.concatenate([np.zeros(n_in), free])
-        U = solve(Su.T @ (Qb @ free), lo - shift, hi - shift)
-        u = np.clip(U[:2], -U_MAX, U_MAX)
+        shift = shift_x @ x - shift_u @ u
+        z = solve(Su.T @ (Qb @ (Sx @ x)) + q_delta @ u + q_soft, lo - shift, hi - shift)
+        move = z[:2]
+        if constrained:  # the controller's projection: rate box about the last move, then input box
+            move = np.clip(move, u + CONSTRAINED["du_min"], u + CONSTRAINED["du_max"])
+        u = np.clip(move, -U_MAX, U_MAX)
         moves.append(u)
         x = A4 @ x + B4 @ u
     return np.array(moves)
 
 
-def osqp_closed_loops(x0s, steps, eps):
+def osqp_closed_loops(x0s, steps, eps, constrained=False):
     """The closed loops of all scenarios with one warm-started OSQP solver: moves ``(S, steps, 2)``."""
     import osqp
     import scipy.sparse as sp
 
-    H, G = numpy_qp_data()[:2]
+    H, G = numpy_qp_data(constrained)[:2]
     solver = osqp.OSQP()
     m = G.shape[0]
     solver.setup(sp.csc_matrix(np.triu(H)), np.zeros(H.shape[0]), sp.csc_matrix(G), -np.ones(m),
@@ -117,13 +129,13 @@ def osqp_closed_loops(x0s, steps, eps):
         failures.append(r.info.status != "solved")
         return np.asarray(r.x)
 
-    moves = np.stack([numpy_closed_loop(solve, x0, steps) for x0 in x0s])
+    moves = np.stack([numpy_closed_loop(solve, x0, steps, constrained) for x0 in x0s])
     return moves, float(np.mean(failures))
 
 
-def reference_closed_loops(x0s, steps):
+def reference_closed_loops(x0s, steps, constrained=False):
     """Moves ``(S, steps, 2)`` with every QP solved by ``qp_data.reference_solve``."""
-    H, G = numpy_qp_data()[:2]
+    H, G = numpy_qp_data(constrained)[:2]
 
     def solve(q, lo, hi):
         x, _, status, _ = qp_data.reference_solve(H, q, G, lo, hi)
@@ -131,19 +143,47 @@ def reference_closed_loops(x0s, steps):
             raise RuntimeError(f"reference solve failed: {status}")
         return x
 
-    return np.stack([numpy_closed_loop(solve, x0, steps) for x0 in x0s])
+    return np.stack([numpy_closed_loop(solve, x0, steps, constrained) for x0 in x0s])
 
 
-def jaxctl_closed_loops(settings, steps):
+def jaxctl_closed_loops(settings, steps, constrained=False):
     """``x0s (S, 4) -> (moves (S, steps, 2), QP status (S, steps))``, jitted and vmapped."""
     plant = jaxctl.state_space(A4, B4, dt=1.0)
-    ctrl = linear_mpc(**MPC, settings=settings)
+    ctrl = linear_mpc(**MPC, **(CONSTRAINED if constrained else {}), settings=settings)
 
     def one(x0):
         traj = jaxctl.simulate(plant, ctrl, x0, None, None, steps=steps)
         return traj.u, traj.controller_state.solution.status
 
     return jax.jit(jax.vmap(one))
+
+
+def _workload_rows(x0s, args, constrained):
+    """Rows ``[name, us / QP, solved, max |u - u_ref|, ratio]`` of one workload, ratio against its
+    first OSQP row."""
+    tag = ", rates + soft" if constrained else ""
+    n_ref = min(args.reference, args.scenarios)
+    progress(f"reference closed loops{tag} ({n_ref} scenarios) ...")
+    u_ref = reference_closed_loops(x0s[:n_ref], args.steps, constrained)
+    n_qp = args.scenarios * args.steps
+    osqp_rows = dict(list(OSQP_ROWS.items())[:1]) if constrained else OSQP_ROWS
+    jaxctl_rows = dict(list(JAXCTL_ROWS.items())[:1]) if constrained else JAXCTL_ROWS
+    rows = []
+    for name, eps in osqp_rows.items():
+        progress(f"timing {name}{tag} ...")
+        moves, failed = osqp_closed_loops(x0s, args.steps, eps, constrained)
+        t = median_time(lambda eps=eps: osqp_closed_loops(x0s, args.steps, eps, constrained), args.repeats)
+        rows.append([name + tag, 1e6 * t / n_qp, 1.0 - failed, float(np.abs(moves[:n_ref] - u_ref).max())])
+    x0j = jnp.asarray(x0s)
+    for name, settings in jaxctl_rows.items():
+        progress(f"compiling and timing {name}{tag} ...")
+        run = jaxctl_closed_loops(settings, args.steps, constrained)
+        moves, status = jax.block_until_ready(run(x0j))
+        t = median_time(lambda run=run: jax.block_until_ready(run(x0j)), args.repeats)
+        solved = float(np.mean(np.asarray(status) == int(QPStatus.SUCCESS)))
+        err = float(np.abs(np.asarray(moves)[:n_ref] - u_ref).max())
+        rows.append([name + tag, 1e6 * t / n_qp, solved, err])
+    return [r + [rows[0][1] / r[1]] for r in rows]
 
 
 def main(argv=None) -> int:
@@ -153,32 +193,14 @@ def main(argv=None) -> int:
     ap.add_argument("--reference", type=int, default=16, help="scenarios checked against the reference")
     args = ap.parse_args(argv)
     x0s = initial_states(args.scenarios)
-    n_ref = min(args.reference, args.scenarios)
-    progress(f"reference closed loops ({n_ref} scenarios) ...")
-    u_ref = reference_closed_loops(x0s[:n_ref], args.steps)
-    n_qp = args.scenarios * args.steps
-    rows = []
-    for name, eps in OSQP_ROWS.items():
-        progress(f"timing {name} ...")
-        moves, failed = osqp_closed_loops(x0s, args.steps, eps)
-        t = median_time(lambda eps=eps: osqp_closed_loops(x0s, args.steps, eps), args.repeats)
-        rows.append([name, 1e6 * t / n_qp, 1.0 - failed, float(np.abs(moves[:n_ref] - u_ref).max())])
-    x0j = jnp.asarray(x0s)
-    for name, settings in JAXCTL_ROWS.items():
-        progress(f"compiling and timing {name} ...")
-        run = jaxctl_closed_loops(settings, args.steps)
-        moves, status = jax.block_until_ready(run(x0j))
-        t = median_time(lambda run=run: jax.block_until_ready(run(x0j)), args.repeats)
-        solved = float(np.mean(np.asarray(status) == int(QPStatus.SUCCESS)))
-        rows.append([name, 1e6 * t / n_qp, solved, float(np.abs(np.asarray(moves)[:n_ref] - u_ref).max())])
-    t_osqp = rows[0][1]
-    rows = [r + [t_osqp / r[1]] for r in rows]
+    rows = _workload_rows(x0s, args, False) + _workload_rows(x0s, args, True)
     headers = ["solver", "us / QP", "solved", "max |u - u_ref|", "ratio"]
     figures = {"rows": [dict(zip(headers, r, strict=True)) for r in rows], "cores": describe(CORES),
                "keep_memory": KEEP_MEMORY, "scenarios": args.scenarios, "steps": args.steps}  # fmt: skip
     title = (f"Four-tank linear MPC in closed loop: {args.scenarios} scenarios x {args.steps} samples, "
              f"N = 20, float64, {describe(CORES, KEEP_MEMORY)}, median of {args.repeats}; "
-             f"u_ref on {n_ref} scenarios")  # fmt: skip
+             f"u_ref on {min(args.reference, args.scenarios)} scenarios; ratio: the workload's OSQP "
+             f"eps 1e-5 loop's time over the row's")  # fmt: skip
     return print_result(args.json, figures, headers, rows, title)
 
 
