@@ -27,7 +27,7 @@ test: $(VENV)/.installed
 	$(TEST_ENV) $(BIN)/python -m pytest -q -p no:cacheprovider --doctest-modules jaxctl
 
 test-slow: $(VENV)/.installed
-	JAXCTL_SLOW=1 $(BIN)/python -m pytest -q -m slow tests
+	JAXCTL_SLOW=1 $(BIN)/python -m pytest -q -m slow --nbmake notebooks tests
 
 bench: $(VENV)/.installed
 	$(BIN)/python benchmarks/simulate.py

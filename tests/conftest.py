@@ -13,6 +13,11 @@ jax.config.update("jax_enable_x64", True)
 jax.config.update("jax_numpy_dtype_promotion", "strict")
 
 
+#: Notebooks in the slow tier: each runs a study that ``tests/studies`` already runs at the same
+#: quick sizes (about 100 s each).
+SLOW_NOTEBOOKS = {"pso_lqr.ipynb", "mrmrac_plasma_spray.ipynb"}
+
+
 @pytest.fixture(autouse=True, scope="module")
 def _free_compiled_code():
     """Drop JAX's compiled executables after each test module.
@@ -28,7 +33,11 @@ def _free_compiled_code():
     jax.clear_caches()
 
 
+@pytest.hookimpl(tryfirst=True)  # mark the notebooks before ``-m slow`` selects
 def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if item.path.name in SLOW_NOTEBOOKS:
+            item.add_marker(pytest.mark.slow)
     if os.environ.get("JAXCTL_SLOW"):
         return
     skip = pytest.mark.skip(reason="slow tier: run with JAXCTL_SLOW=1 (make test-slow)")

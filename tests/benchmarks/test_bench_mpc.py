@@ -3,8 +3,10 @@
 import json
 
 import mpc as bench
+import pytest
 
 
+@pytest.mark.slow  # 64 s (eight closed-loop programs to compile); make test-slow
 def test_closed_loops_agree_with_the_reference(capsys):
     bench.main(["--scenarios", "3", "--steps", "4", "--repeats", "1", "--reference", "3", "--json"])
     rows = {r["solver"]: r for r in json.loads(capsys.readouterr().out)["rows"]}

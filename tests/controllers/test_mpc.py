@@ -109,6 +109,7 @@ def test_a_nan_scenario_does_not_sink_the_others():
     np.testing.assert_allclose(np.asarray(bad.x)[others], np.asarray(good.x)[others], atol=1e-7)
 
 
+@pytest.mark.slow  # the fast tier has the same path in test_mpc_constraints' R_delta gradient
 def test_gradient_of_the_closed_loop_cost_in_the_input_weight():
     # d/d(log R scale) of sum ||x_k||^2 through every QP solve, against central differences
     x0 = jnp.asarray(X_MIN + np.array([10.0, 3.0, 8.0, 4.0]))

@@ -32,6 +32,7 @@ def _probe(mode):
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
+@pytest.mark.slow  # 53 s; make test-slow
 def test_keep_freed_memory_removes_page_faults_of_repeated_calls():
     kept = _probe("keep")
     if not kept["applied"]:

@@ -77,6 +77,7 @@ def test_dlqr_weights_recover_the_performance_weights():
     assert float(res.best_f) <= float(mean_cost(jnp.log(q_p))) * (1 + 1e-6)
 
 
+@pytest.mark.slow  # 55 s; make test-slow
 def test_mrac_tuning_equals_the_studys_own_adam_loop():
     # the MR-MRAC study (case A) tunes (ln gamma, ln sigma, ln lambda) with its own adam loop; the
     # same optimizer, box and scenarios through gradient_tune give the same costs step by step
