@@ -8,10 +8,10 @@ from ._kalman import kalman_init as kalman_init
 from ._kalman import kalman_predict as kalman_predict
 from ._kalman import kalman_update as kalman_update
 from ._kalman import lqg as lqg
-from ._mpc import CondensedMPC as CondensedMPC
 from ._mpc import MPCState as MPCState
-from ._mpc import condensed_mpc as condensed_mpc
 from ._mpc import linear_mpc as linear_mpc
+from ._mpc_qp import CondensedMPC as CondensedMPC
+from ._mpc_qp import condensed_mpc as condensed_mpc
 from ._mrac import MRACParams as MRACParams
 from ._mrac import MRACState as MRACState
 from ._mrac import MRACVariables as MRACVariables

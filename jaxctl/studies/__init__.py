@@ -18,6 +18,10 @@ STUDIES: dict[str, tuple[str, str]] = {
         "LQR weights of the inverted pendulum tuned by PSO, gradient and both (seed 001 Sec. 2.1, Fig. 8)",
         "jaxctl.studies.pso_lqr:run",
     ),
+    "gas-sweetening": (
+        "Gas-sweetening absorber: MPC vs decoupled PI, IAE per output (seed 000 ch. 7, Table 2)",
+        "jaxctl.studies.gas_sweetening:run",
+    ),
     "pose": (
         "Stereo 3D walking pose: low-rank filters + puppet models (seed 000 ch. 3, Fig. 17)",
         "jaxctl.studies.pose:run",

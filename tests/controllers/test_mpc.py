@@ -171,5 +171,5 @@ def test_vmap_over_scenarios_takes_the_shared_matrix_path():
 
 def test_wrong_measurement_or_reference_size_raises():
     ctrl = linear_mpc(**_tank_mpc(N=5))
-    with pytest.raises(ValueError, match="y = x and r of shape"):
+    with pytest.raises(ValueError, match="needs y of shape"):
         ctrl.init(jnp.zeros(4), jnp.zeros(2))

@@ -195,7 +195,7 @@ def test_gradient_in_the_move_weight_matches_central_differences():
         (dict(soft=(1.0,)), "soft must be None or a pair"),
         (dict(soft=(0.0, 0.0)), "not both 0"),
         (dict(soft=(-1.0, 1.0)), ">= 0"),
-        (dict(x_min=None, x_max=None, soft=(1.0, 1.0)), "give x_min or x_max"),
+        (dict(x_min=None, x_max=None, soft=(1.0, 1.0)), "give x_min/x_max"),
         (dict(terminal=(np.eye(3), np.ones(3))), "terminal F must have shape"),
         (dict(terminal=(np.eye(4), np.ones(3))), "terminal f must have shape"),
     ],
