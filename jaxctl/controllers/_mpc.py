@@ -52,12 +52,10 @@ def _disturbance_observer(A, B, C, kind, noise, gain, dt):
         n_d = n_y
         Aa = jax.scipy.linalg.block_diag(A, jnp.eye(n_y, dtype=dt))
         Ca = jnp.concatenate([C, jnp.eye(n_y, dtype=dt)], axis=1)
-    elif kind == "input":
+    else:  # "input"
         n_d = n_u
         Aa = jnp.block([[A, B], [jnp.zeros((n_u, n_x), dt), jnp.eye(n_u, dtype=dt)]])
         Ca = jnp.concatenate([C, jnp.zeros((n_y, n_u), dt)], axis=1)
-    else:
-        raise ValueError(f"disturbance must be 'output' or 'input', got {kind!r}")
     Ba = jnp.concatenate([B, jnp.zeros((n_d, n_u), dt)])
     if gain is not None:
         return Aa, Ba, Ca, _mat("observer_gain", gain, (n_x + n_d, n_y), dt)
@@ -121,6 +119,8 @@ def linear_mpc(A, B, Q, R, N: int, *, P_f=None, u_min=None, u_max=None, x_min=No
     success), the first move of the unconstrained optimum. Either is projected on the input and rate
     bounds. ``state.failures`` counts such samples; ``state.solution.status`` says which.
     """
+    if disturbance not in ("output", "input"):
+        raise ValueError(f"disturbance must be 'output' or 'input', got {disturbance!r}")
     input_model = C is not None and disturbance == "input"
     mpc = condensed_mpc(A, B, Q, R, N, P_f, u_min, u_max, x_min, x_max, R_delta=R_delta,
                         du_min=du_min, du_max=du_max, soft=soft, terminal=terminal, C=C,

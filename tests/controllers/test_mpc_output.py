@@ -204,6 +204,8 @@ def test_bad_output_inputs_raise(kw, match):
 def test_bad_observer_inputs_raise():
     with pytest.raises(ValueError, match="give C"):
         linear_mpc(A3, B3, np.eye(3), R2, N, noise=(np.eye(3), np.eye(3)))
+    with pytest.raises(ValueError, match="disturbance must be 'output' or 'input'"):
+        linear_mpc(**MODEL, disturbance="state")
     with pytest.raises(ValueError, match="observer_gain must have shape"):
         linear_mpc(**MODEL, observer_gain=np.ones((3, 2)))
     with pytest.raises(ValueError, match="preview"):
