@@ -23,6 +23,7 @@ LAYER_OF_TOP = {
     "metrics": "core",
     "_sweep": "core",
     "tuning": "core",
+    "minplus": "core",
     "_plant": "core",
     "_controller": "core",
     "_integrate": "core",

@@ -22,6 +22,11 @@ STUDIES: dict[str, tuple[str, str]] = {
         "Gas-sweetening absorber: MPC vs decoupled PI, IAE per output (seed 000 ch. 7, Table 2)",
         "jaxctl.studies.gas_sweetening:run",
     ),
+    "teg": (
+        "Conflicting timed event graphs: (min,+) control laws for capacity and time constraints "
+        "(seed 000 ch. 5, Theorems 1-6)",
+        "jaxctl.studies.teg:run",
+    ),
     "pose": (
         "Stereo 3D walking pose: low-rank filters + puppet models (seed 000 ch. 3, Fig. 17)",
         "jaxctl.studies.pose:run",
