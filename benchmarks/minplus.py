@@ -34,25 +34,26 @@ counters are sums and minima of the same floats, so they should agree exactly.
         [--check-sample 20] [--skip {matmul,counters}] [--repeats 3] [--cores {1,all}] [--json]
 
 ``--cores 1`` pins the whole run to one core (see ``_common``). Measured 2026-12-18 on a 2-core
-machine (the other core partly busy with another job), median of 3 (tropical-gemm 0.4.0):
+machine (quiet), median of 3 (tropical-gemm 0.4.0):
 
 =========================================  ===============  ==============
 row                                        one pinned core  both cores
 =========================================  ===============  ==============
-product: NumPy blocked broadcast (k = 4)   2.18 s           2.26 s
-product: jaxctl ``matmul`` (jit)           0.53 s (4.1x)    0.36 s (6.2x)
-product: tropical-gemm 0.4.0               0.66 s (3.3x)    0.56 s (4.0x)
-counters: NumPy loop over t                4.95 s           4.40 s
-counters: jaxctl model + simulate          1.07 s (4.6x)    0.87 s (5.1x)
-counters: jaxctl simulate, models given    1.01 s (4.9x)    0.90 s (4.9x)
+product: NumPy blocked broadcast (k = 4)   2.38 s           2.11 s
+product: jaxctl ``matmul`` (jit)           0.48 s (5.0x)    0.31 s (6.8x)
+product: tropical-gemm 0.4.0               0.60 s (3.9x)    0.31 s (6.7x)
+counters: NumPy loop over t                4.26 s           4.17 s
+counters: jaxctl model + simulate          0.57 s (7.5x)    0.34 s (12.2x)
+counters: jaxctl simulate, models given    0.55 s (7.8x)    0.31 s (13.4x)
 =========================================  ===============  ==============
 
-Compilation: 0.23-0.24 s for the product, 0.76-1.13 s for the batch (model and simulation). Every
+Compilation: 0.17-0.21 s for the product, 0.45-0.74 s for the batch (model and simulation). Every
 result equals NumPy's exactly (max |diff| 0), the 20 members simulated from the places too; all
-counters finite (mean final counter 80.5 after 200 steps; a transition behind a delayed circuit that
-holds no token never fires). The issue's goal for the batch, 10x NumPy, is not met: 4.6-5.1x. Per
-step the batch is 10,000 x (16 x 16 + 16 x 3) sums and minima: NumPy 22-25 ms (7-8 ns per entry),
-jaxctl 4.3-5.4 ms (1.4-1.8 ns per entry).
+counters finite (a transition behind a delayed circuit that holds no token never fires). The issue's
+goal for the batch, 10x NumPy, is met on both cores (12.2x) and not on one pinned core (7.5x). Per
+step the batch is 10,000 x (16 x 16 + 16 x 3) sums and minima: NumPy ~21 ms (~7 ns per entry), jaxctl
+1.6-2.8 ms (0.5-0.9 ns per entry). An earlier run, before ``simulate_counters`` dropped the absorbing
+rule that counter models never need, gave 4.6-5.1x.
 """
 
 from __future__ import annotations

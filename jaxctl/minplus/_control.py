@@ -37,6 +37,7 @@ import jax
 import jax.numpy as jnp
 from jax import lax
 
+from .._internal.checks import _is_traced
 from .._status import Status
 from ._semiring import matmul
 from ._teg import CounterModel, CounterTrajectory, TimedEventGraph, markings
@@ -105,17 +106,10 @@ class ControlLaw(NamedTuple):
     status_enum = LawStatus
 
 
-def _modes(model: CounterModel):
-    """Stacked ``(K, N, N)``, ``(K, N, m)`` mode matrices and the schedule as an array."""
-    As = model.A if model.A.ndim == 3 else model.A[None]
-    Bs = model.B if model.B.ndim == 3 else model.B[None]
-    return As, Bs, jnp.asarray(model.schedule, jnp.int32)
-
-
 def _lead(model: CounterModel, phase: int, up: int, max_lead: int):
     """First delay ``tau`` with a finite ``[Phi(s+tau, s) B(s)]_{up, c}`` for each input ``c``, and that
     marking; ``(m,)`` each (delay ``max_lead + 1`` where none is found)."""
-    As, Bs, sched = _modes(model)
+    As, Bs, sched = model.stacked()
     B0 = Bs[sched[phase % model.period]]
 
     def step(G, j):
@@ -133,7 +127,7 @@ def _lead(model: CounterModel, phase: int, up: int, max_lead: int):
 def _window(model: CounterModel, phase: int, down: int, length, horizon: int):
     """Row ``down`` of ``Phi(s + length, s - 1)`` and ``[Phi(s + length, s + j) B(s + j)]_{down, :}`` for
     ``j = 0 ... horizon`` (``eps`` for ``j > length``), by one backward sweep; ``length`` may be traced."""
-    As, Bs, sched = _modes(model)
+    As, Bs, sched = model.stacked()
     N = As.shape[-1]
     unit = jnp.where(jnp.arange(N) == down, 0.0, jnp.inf).astype(As.dtype)
 
@@ -215,7 +209,7 @@ def control_law(
             raise ValueError(f"control_law: place {c.place} out of range 0 ... {teg.n_places - 1}")
         if isinstance(c, MaxSojourn) and (int(c.tau_max) != c.tau_max or c.tau_max < 0):
             raise ValueError(f"control_law: tau_max must be a whole number >= 0, got {c.tau_max!r}")
-        if isinstance(c, Capacity) and not isinstance(c.bound, jax.core.Tracer) and c.bound < 0:
+        if isinstance(c, Capacity) and not _is_traced(c.bound) and c.bound < 0:
             raise ValueError(f"control_law: a capacity bound must be >= 0, got {c.bound!r}")
     N = model.A.shape[-1]
     max_lead = N * model.period if max_lead is None else int(max_lead)
@@ -233,8 +227,12 @@ def _control_law(model, teg, bounds, kinds, max_lead) -> ControlLaw:
     cap = max((int(c.tau_max) for c in constraints if isinstance(c, MaxSojourn)), default=0)
     per_phase = [[_one(model, teg, c, ph, max_lead, cap) for c in constraints] for ph in range(model.period)]
     F = jnp.min(jnp.stack([r[0] for rows in per_phase for r in rows]), axis=0)
-    field = lambda k: jnp.stack([jnp.stack([r[k] for r in rows]) for rows in per_phase], axis=1)  # noqa: E731
-    return ControlLaw(F, jnp.max(field(1), axis=1), field(2)[:, 0], field(3), field(4))
+
+    def per_constraint(k):  # (Z, P): entry k of every (constraint, phase)
+        return jnp.stack([jnp.stack([r[k] for r in rows]) for rows in per_phase], axis=1)
+
+    return ControlLaw(F, jnp.max(per_constraint(1), axis=1), per_constraint(2)[:, 0], per_constraint(3),
+                      per_constraint(4))  # fmt: skip
 
 
 def check_constraints(teg: TimedEventGraph, traj: CounterTrajectory, constraints) -> jax.Array:

@@ -24,7 +24,8 @@ import jax.numpy as jnp
 import numpy as np
 from jax import lax
 
-from ._semiring import matmul, oplus, star
+from .._internal.checks import concrete_array
+from ._semiring import matmul, star
 
 __all__ = [
     "CounterModel",
@@ -131,19 +132,15 @@ class CounterModel:
     schedule: tuple[int, ...] = field(default=(0,), metadata=dict(static=True))
 
     @property
-    def n_modes(self) -> int:
-        return 1 if self.A.ndim == 2 else self.A.shape[0]
-
-    @property
     def period(self) -> int:
         return len(self.schedule)
 
-    def mode_at(self, phase: int) -> tuple[jax.Array, jax.Array]:
-        """``(A, B)`` of the mode active at ``phase`` (``t % period``; a Python int)."""
-        if self.A.ndim == 2:
-            return self.A, self.B
-        k = self.schedule[phase % self.period]
-        return self.A[k], self.B[k]
+    def stacked(self) -> tuple[jax.Array, jax.Array, jax.Array]:
+        """``(K, N, N)`` and ``(K, N, m)`` mode matrices (``K = 1`` for one graph) and the schedule as an
+        int32 array."""
+        As = self.A if self.A.ndim == 3 else self.A[None]
+        Bs = self.B if self.B.ndim == 3 else self.B[None]
+        return As, Bs, jnp.asarray(self.schedule, jnp.int32)
 
 
 def _implicit(teg: TimedEventGraph):
@@ -198,6 +195,12 @@ def counter_model(teg, schedule: Sequence[int] | None = None) -> CounterModel:
                         modes[0].n_transitions, schedule)  # fmt: skip
 
 
+def _apply(M, x):
+    """``M (x) x`` for counter models: their entries are never ``-inf`` (markings >= 0, laws finite or
+    ``eps``), so ``+inf`` needs no absorbing rule and a plain ``min(M + x)`` is exact."""
+    return jnp.min(M + x[None, :], axis=1)
+
+
 class CounterTrajectory(NamedTuple):
     """Time-major counters: ``x (T, n)`` transitions, ``u (T, m)`` inputs (firings up to each ``t``)."""
 
@@ -224,22 +227,26 @@ def simulate_counters(model: CounterModel, v, feedback=None, x0=None) -> Counter
     N = model.A.shape[-1]
     if v.ndim != 2 or v.shape[1] != model.B.shape[-1]:
         raise ValueError(f"simulate_counters: v must be (T, {model.B.shape[-1]}), got {v.shape}")
+    for name, a in (("v", v), ("x0", x0), ("feedback", feedback)):
+        c = concrete_array(a) if a is not None else None
+        if c is not None and (np.isnan(c).any() or (c == -np.inf).any()):
+            raise ValueError(f"simulate_counters: {name} holds NaN or -inf (counters are >= 0 or +inf)")
     F = None if feedback is None else jnp.asarray(feedback)
     if F is not None and F.shape != (v.shape[1], N):
         raise ValueError(f"simulate_counters: feedback must be ({v.shape[1]}, {N}), got {F.shape}")
     X = jnp.zeros(N, v.dtype) if x0 is None else jnp.asarray(x0, v.dtype)
-    As = model.A if model.A.ndim == 3 else model.A[None]
-    Bs = model.B if model.B.ndim == 3 else model.B[None]
-    sched = jnp.asarray(model.schedule, jnp.int32)
+    As, Bs, sched = model.stacked()
+    n = model.n_transitions
+    switching = model.period > 1
 
     def step(X, inputs):
         t, vt = inputs
-        k = sched[t % model.period]
-        u = vt if F is None else oplus(vt, matmul(F, X))
-        n = model.n_transitions
-        new = oplus(matmul(As[k], X), matmul(Bs[k], u))
-        X = new.at[:n].set(jnp.maximum(X[:n], new[:n]))  # a counter never decreases
-        return X, (X[:n], u)
+        k = sched[t % model.period] if switching else 0
+        u = vt if F is None else jnp.minimum(vt, _apply(F, X))
+        new = jnp.minimum(_apply(As[k], X), _apply(Bs[k], u))
+        if switching:  # a counter never decreases (one mode: the recursion is monotone already)
+            new = new.at[:n].set(jnp.maximum(X[:n], new[:n]))
+        return new, (new[:n], u)
 
     _, (x, u) = lax.scan(step, X, (jnp.arange(v.shape[0]), v))
     return CounterTrajectory(x, u)

@@ -163,3 +163,5 @@ def test_bad_graphs():
         mp.counter_model([g, g], schedule=(0, 2))
     with pytest.raises(ValueError, match=r"v must be"):
         mp.simulate_counters(mp.counter_model(g), np.zeros((5, 2)))
+    with pytest.raises(ValueError, match="-inf"):
+        mp.simulate_counters(mp.counter_model(g), np.full((5, 3), -np.inf))
