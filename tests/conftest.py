@@ -15,7 +15,7 @@ jax.config.update("jax_numpy_dtype_promotion", "strict")
 
 #: Notebooks in the slow tier: each runs a study that ``tests/studies`` already runs at the same
 #: quick sizes (about 100 s each).
-SLOW_NOTEBOOKS = {"pso_lqr.ipynb", "mrmrac_plasma_spray.ipynb", "gas_sweetening.ipynb"}
+SLOW_NOTEBOOKS = {"pso_lqr.ipynb", "mrmrac_plasma_spray.ipynb", "gas_sweetening.ipynb", "teg_minplus.ipynb"}
 
 
 @pytest.fixture(autouse=True, scope="module")

@@ -7,6 +7,7 @@ from ._control import LawStatus as LawStatus
 from ._control import MaxSojourn as MaxSojourn
 from ._control import check_constraints as check_constraints
 from ._control import control_law as control_law
+from ._dater import simulate_daters as simulate_daters
 from ._semiring import StarResult as StarResult
 from ._semiring import StarStatus as StarStatus
 from ._semiring import eps as eps
@@ -49,6 +50,7 @@ __all__ = [
     "powers",
     "residuate",
     "simulate_counters",
+    "simulate_daters",
     "star",
     "timed_event_graph",
 ]

@@ -67,6 +67,7 @@ class LawStatus(Status):
     CONDITION = 2
     OTHER_INPUT = 3
     NEGATIVE_FEEDBACK = 4
+    BELOW_HOLDING = 5
 
     @classmethod
     def _messages(cls) -> dict[int, str]:
@@ -79,6 +80,8 @@ class LawStatus(Status):
             "limiting the chosen input cannot guarantee the constraint",
             4: "control_law: F >= e fails (the bound is below m0 + m_alpha): even no firing at all breaks "
             "the constraint",
+            5: "control_law: tau_max is below the place's holding time: only an empty place meets the "
+            "time constraint, so the law never lets a token in (the graph stops)",
         }
 
 
@@ -171,7 +174,8 @@ def _one(model, teg: TimedEventGraph, constraint, phase: int, max_lead: int, tau
     other_ok = jnp.all(jnp.where(mine[None], True, jnp.isinf(terms)))
     finite = jnp.isfinite(law)
     positive = jnp.all(jnp.where(finite, law >= 0, True))
-    status = jnp.where(~found, 1, jnp.where(~cond_ok, 2, jnp.where(~other_ok, 3, jnp.where(~positive, 4, 0))))
+    feasible = True if capacity else int(constraint.tau_max) >= teg.holding[p]
+    status = jnp.select([~found, ~cond_ok, ~other_ok, ~positive, ~jnp.asarray(feasible)], [1, 2, 3, 4, 5], 0)
     F = jnp.where(mine[:, None], law[None, :], jnp.inf)
     return F, status.astype(jnp.int32), c, tau, m_alpha
 

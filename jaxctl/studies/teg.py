@@ -134,7 +134,8 @@ def _evaluate(kind: str, constraints, holding=None, steps: int = STEPS):
 def holding_variants(name: str, count: int, seed: int = 0, steps: int = STEPS) -> dict[str, Any]:
     """The law ``name`` of :data:`LAWS` over ``count`` random holding-time variants (places with a
     holding time get 1-3 steps), in one ``jit(vmap)``: fractions of the variants, median cycle times, and
-    ``blocked``: the fraction in which the law stops an output for the whole second half."""
+    ``blocked``: the fraction in which the law stops an output for the whole second half (a sojourn
+    bound below the place's new holding time: status ``BELOW_HOLDING``)."""
     kind, constraints = LAWS[name]
     held = np.array([h > 0 for *_, h in COMMON])
     draws = jax.random.randint(jax.random.key(seed), (count, len(COMMON)), 1, 4)
@@ -234,7 +235,9 @@ def run(variants: int = 10_000, out: str | Path | None = "jaxctl-out", progress:
 def _describe(c) -> str:
     up, down, *_ = COMMON[c.place]
     where = f"p{c.place} ({_name(up)} -> {_name(down)})"
-    return f"{where} <= {c.bound:g} tokens" if isinstance(c, Capacity) else f"{where} sojourn <= {c.tau_max}"
+    if isinstance(c, Capacity):
+        return f"{where} <= {c.bound:g} tokens"
+    return f"{where} sojourn <= {c.tau_max} steps"
 
 
 def _name(t) -> str:
@@ -242,23 +245,27 @@ def _name(t) -> str:
 
 
 def plot_markings(r: dict, constraints, path) -> str:
-    """Markings of the constrained places, and the sojourn bound's counters, with and without the law."""
+    """Markings of the constrained places with and without the law; each panel names its constraints."""
     plt = pyplot()
     free, ctrl, g = r["trajectories"]
     places = sorted({c.place for c in constraints})
     fig, axes = plt.subplots(len(places), 1, figsize=(9, 2.4 * len(places)), sharex=True, squeeze=False)
     t = np.arange(free.x.shape[0])
+    M_free, M_ctrl = np.asarray(markings(g, free)), np.asarray(markings(g, ctrl))
     for a, p in zip(axes[:, 0], places, strict=True):
-        a.step(t, np.asarray(markings(g, free))[:, p], where="post", color="C3", label="without control")
-        a.step(t, np.asarray(markings(g, ctrl))[:, p], where="post", color="C0", label="with the law")
-        for c in constraints:
-            if c.place == p and isinstance(c, Capacity):
-                a.axhline(c.bound, color="k", ls="--", lw=1.0, label=f"capacity {c.bound:g}")
-        a.set(ylabel=f"tokens in p{p}\n{_name(COMMON[p][0])} -> {_name(COMMON[p][1])}", ylim=(0, None))
-        a.set_yscale("symlog", linthresh=10)
-    axes[0, 0].set_title("Theorem 5 on S = M1 M2: markings of the constrained places")
+        a.step(t, M_free[:, p], where="post", color="C3", lw=3.0, alpha=0.6, label="without control")
+        a.step(t, M_ctrl[:, p], where="post", color="C0", lw=1.3, label="with the law")
+        mine = [c for c in constraints if c.place == p]
+        for c in mine:
+            if isinstance(c, Capacity):
+                a.axhline(c.bound, color="k", ls="--", lw=1.0, label="capacity bound")
+        a.set_title("; ".join(_describe(c) for c in mine), fontsize=9, loc="left")
+        a.set(ylabel=f"tokens in p{p}", ylim=(0, None))
+        if M_free[:, p].max() > 20:
+            a.set_yscale("symlog", linthresh=10)
+        a.legend(fontsize=8, loc="upper left")
+    fig.suptitle("Theorem 5 on S = M1 M2: markings of the constrained places")
     axes[-1, 0].set_xlabel("time step")
-    axes[0, 0].legend(fontsize=8, loc="upper left")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)

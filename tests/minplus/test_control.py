@@ -89,6 +89,9 @@ def test_failed_conditions_are_reported():
         raise_if_failed(law)
     law = mp.control_law(model, teg, [mp.MaxSojourn(4, 4)])  # theta_4 also waits for u_3 (via theta_8)
     assert int(law.status[0]) == mp.LawStatus.OTHER_INPUT
+    law = mp.control_law(model, teg, [mp.MaxSojourn(8, 0)])  # theta_6 -> theta_7 holds a token 1 step
+    assert int(law.status[0]) == mp.LawStatus.BELOW_HOLDING
+    assert int(mp.control_law(model, teg, [mp.MaxSojourn(8, 1)]).status[0]) == 0
     law = mp.control_law(model, teg, [mp.MaxSojourn(0, 1)])  # theta_2 -> theta_1 waits for u_1 itself
     assert int(law.status[0]) == mp.LawStatus.CONDITION
 
